@@ -1,0 +1,33 @@
+"""Backend ``"extended"``: all tasks stacked with equal priority.
+
+    q̇ = J_E⁺ ẋ_E,   J_E = [J₁ᵀ, …, J_kᵀ]ᵀ,   ẋ_E = [ẋ₁ᵀ, …, ẋ_kᵀ]ᵀ
+
+The homogeneous part ``(I − J_E⁺J_E) φ̇`` is taken as 0, so this is the
+minimum-norm least-squares solution of the stacked system. When the tasks
+conflict, every task absorbs part of the error: nothing is prioritised.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hqp.backends._equality import Task
+from hqp.linalg import pinv
+
+
+def stack(tasks: list[Task]) -> tuple[np.ndarray, np.ndarray]:
+    """``(J_E, ẋ_E)``: the tasks' rows stacked in priority order."""
+    return np.vstack([J for J, _ in tasks]), np.concatenate([xd for _, xd in tasks])
+
+
+def extended(tasks: list[Task]) -> np.ndarray:
+    """Joint velocity by the extended Jacobian method.
+
+    Args:
+        tasks: ``(J_i, ẋ_i)`` per level; the order does not matter.
+
+    Returns:
+        ``q̇`` of shape (n,).
+    """
+    J_E, xd_E = stack(tasks)
+    return pinv(J_E) @ xd_E
