@@ -41,7 +41,7 @@ def as_matrix(
     except (TypeError, ValueError) as exc:
         raise error(f"{what} is not a numeric array: {exc}") from None
     if a.ndim != 2:
-        raise error(f"{what} must be 2-D (rows × columns), got shape {a.shape}")
+        raise error(f"{what} must be 2-D (rows, columns), got shape {a.shape}")
     if rows is not None and a.shape[0] != rows:
         raise error(f"{what} has {a.shape[0]} rows, expected {rows}")
     if cols is not None and a.shape[1] != cols:
