@@ -214,11 +214,20 @@ class Robot:
             [[cp.first, cp.second] for cp in collision_model.collisionPairs], dtype=np.intp
         ).reshape(-1, 2)
 
+        # _support[j, k]: velocity k moves the body of joint j (row 0, the universe: none).
+        self._support = np.zeros((model.njoints, model.nv))
+        for j in range(1, model.njoints):
+            for s in list(model.supports[j])[1:]:
+                jm = model.joints[s]
+                self._support[j, jm.idx_v : jm.idx_v + jm.nv] = 1.0
+        self._support.setflags(write=False)
+
         objects = list(collision_model.geometryObjects)
         self._geom_joint = np.array([o.parentJoint for o in objects], dtype=np.intp)
         self._geom_frame = tuple(self._frames[o.parentFrame] for o in objects)
         self._geom_shapes = tuple(o.geometry for o in objects)
         self._geom_centres, self._geom_radii = bounding_spheres(collision_model)
+        self._geom_offset = tuple(int(g) for g in np.flatnonzero(self._geom_centres.any(axis=1)))
         self._workspace = _Workspace(model, collision_model)
 
     # ------------------------------------------------------------------ models

@@ -76,10 +76,17 @@ class DistancePair:
     other_frame: str | None
 
 
-def _frozen(a: Any) -> np.ndarray:
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
+def _stack(
+    pa: list[np.ndarray], pb: list[np.ndarray], normals: list[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Read-only (K, 3) witness points and unit normals from ``other`` to ``body``."""
+    P = np.array(pa, dtype=float)
+    Q = np.array(pb, dtype=float)
+    N = -np.array(normals, dtype=float)  # coal's normal points from o1 (body) to o2
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    for a in (P, Q, N):
+        a.setflags(write=False)
+    return P, Q, N
 
 
 def _check_max_distance(value: Any) -> float:
@@ -101,11 +108,11 @@ class RobotState:
     """
 
     __slots__ = (
+        "_J",
         "_centres",
         "_com",
         "_com_jacobian",
         "_generation",
-        "_joint_jacobians",
         "_q",
         "_robot",
         "_transform_ready",
@@ -128,7 +135,7 @@ class RobotState:
         com_jacobian.setflags(write=False)
         self._com = com
         self._com_jacobian = com_jacobian
-        self._joint_jacobians: dict[int, np.ndarray] = {}
+        self._J: np.ndarray | None = None
         self._centres: np.ndarray | None = None
         self._transform_ready: set[int] = set()
 
@@ -233,22 +240,23 @@ class RobotState:
         return self._com_jacobian
 
     # ------------------------------------------------------------------ points
-    def _joint_jacobian(self, joint: int) -> np.ndarray:
-        J = self._joint_jacobians.get(joint)
-        if J is None:
-            ws = self._live()
-            if joint == 0:
-                J = np.zeros((6, self._robot.nv))
-            else:
-                J = pin.getJointJacobian(self._robot.model, ws.data, joint, pin.LOCAL_WORLD_ALIGNED)
-            self._joint_jacobians[joint] = J
-        return J
+    def _world_jacobian(self) -> np.ndarray:
+        """Pinocchio's ``data.J`` (6, nv): every joint's motion, WORLD convention."""
+        if self._J is None:
+            J = np.array(self._live().data.J, dtype=float)
+            J.setflags(write=False)
+            self._J = J
+        return self._J
 
     def point_jacobian(self, frame: str, point: Any) -> np.ndarray:
         """Linear Jacobian (3, nv) of a world point rigidly attached to ``frame``'s body.
 
-        ``J_p = J_v - [p - o]_x J_w`` with ``J_v, J_w`` Pinocchio's
-        ``LOCAL_WORLD_ALIGNED`` joint Jacobian at the body's joint origin ``o``.
+        From Pinocchio's joint Jacobians ``data.J`` (WORLD convention: linear
+        part ``J_v`` is the velocity of the body point at the world origin,
+        ``J_w`` the angular velocity): ``J_p = (J_v - [p]_x J_w)`` restricted to
+        the joints that support the body. Equals
+        ``pinocchio.getFrameJacobian(..., LOCAL_WORLD_ALIGNED)[:3]`` of a frame
+        placed at ``p``.
 
         Args:
             frame: Any frame (joint names are frames too) on the body.
@@ -260,23 +268,28 @@ class RobotState:
         """
         p = as_vector(point, "point_jacobian: point", error=InvalidGeometryError, size=3)
         joint = self._robot.model.frames[self._frame(frame)].parentJoint
-        ws = self._live()
-        J = self._joint_jacobian(joint)
-        r = p - ws.data.oMi[joint].translation if joint else p
-        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        return J[:3] - skew @ J[3:]
+        J = self._world_jacobian()
+        skew = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+        return (J[:3] - skew @ J[3:]) * self._robot._support[joint]
 
-    def _row(self, joint: int, p: np.ndarray, n: np.ndarray) -> np.ndarray:
-        """``n^T J_p`` for point ``p`` on joint ``joint``'s body, as ``[n, r x n] . J``."""
-        if joint == 0:
-            return np.zeros(self._robot.nv)
-        J = self._joint_jacobian(joint)
-        o = self._ws.data.oMi[joint].translation
-        r0, r1, r2 = p[0] - o[0], p[1] - o[1], p[2] - o[2]
-        f = np.array(
-            [n[0], n[1], n[2], r1 * n[2] - r2 * n[1], r2 * n[0] - r0 * n[2], r0 * n[1] - r1 * n[0]]
-        )
-        return f @ J
+    def _rows(
+        self,
+        joints: np.ndarray,
+        points: np.ndarray,
+        normals: np.ndarray,
+    ) -> np.ndarray:
+        """Rows ``n_k^T J_{p_k}`` (K, nv) for points ``p_k`` on the bodies of ``joints``.
+
+        ``n^T (v + w x p) = [n; p x n]^T [v; w]`` with ``[v; w]`` a column of
+        ``data.J``: one (K, 6) @ (6, nv) product, masked by each body's support.
+        """
+        p, n = points, normals
+        F = np.empty((len(p), 6))
+        F[:, :3] = n
+        F[:, 3] = p[:, 1] * n[:, 2] - p[:, 2] * n[:, 1]  # p x n (np.cross is slow)
+        F[:, 4] = p[:, 2] * n[:, 0] - p[:, 0] * n[:, 2]
+        F[:, 5] = p[:, 0] * n[:, 1] - p[:, 1] * n[:, 0]
+        return (F @ self._world_jacobian()) * self._robot._support[joints]
 
     # ------------------------------------------------------------------ geometry
     def geometry_placement(self, name: str) -> pin.SE3:
@@ -293,9 +306,8 @@ class RobotState:
             ws = self._live()
             robot = self._robot
             centres = np.array([M.translation for M in ws.geometry_data.oMg]).reshape(-1, 3)
-            local = robot._geom_centres
-            for g in np.flatnonzero(np.abs(local).sum(axis=1) > 0.0):
-                centres[g] = ws.geometry_data.oMg[int(g)].act(local[g])
+            for g in robot._geom_offset:
+                centres[g] = ws.geometry_data.oMg[g].act(robot._geom_centres[g])
             self._centres = centres
         return self._centres
 
@@ -360,12 +372,13 @@ class RobotState:
         centres = self._geometry_centres()[idx]
         radii = robot._geom_radii[idx]
         req, res = ws.request, ws.result
-        shapes, joints, frames, names = (
-            robot._geom_shapes,
-            robot._geom_joint,
-            robot._geom_frame,
-            robot.geometry_names,
-        )
+        shapes, frames, names = robot._geom_shapes, robot._geom_frame, robot.geometry_names
+        found_d: list[float] = []
+        found_g: list[int] = []
+        found_o: list[str] = []
+        pa: list[np.ndarray] = []
+        pb: list[np.ndarray] = []
+        nn: list[np.ndarray] = []
         for ob in obstacles:
             tf_o, c_o = ob._snapshot()
             if math.isinf(md) and md > 0:
@@ -373,32 +386,31 @@ class RobotState:
             else:
                 gaps = np.linalg.norm(centres - c_o, axis=1) - radii - ob.bounding_radius
                 candidates = idx[gaps <= md]
+            shape_o = ob.shape
             for g in candidates:
                 g = int(g)
                 res.clear()
-                coal.distance(shapes[g], self._transform(g), ob.shape, tf_o, req, res)
-                d = float(res.min_distance)
+                d = coal.distance(shapes[g], self._transform(g), shape_o, tf_o, req, res)
                 if d > md:
                     continue
-                pa = np.array(res.getNearestPoint1())
-                pb = np.array(res.getNearestPoint2())
-                n = -np.array(res.normal)
-                n /= np.linalg.norm(n)
-                row = self._row(int(joints[g]), pa, n)
-                out.append(
-                    DistancePair(
-                        names[g],
-                        ob.name,
-                        d,
-                        _frozen(pa),
-                        _frozen(pb),
-                        _frozen(n),
-                        _frozen(row),
-                        frames[g],
-                        None,
-                    )
+                found_d.append(d)
+                found_g.append(g)
+                found_o.append(ob.name)
+                pa.append(res.getNearestPoint1())
+                pb.append(res.getNearestPoint2())
+                nn.append(np.array(res.normal))  # a view into the reused result
+        if not found_d:
+            return out
+        P, Q, N = _stack(pa, pb, nn)
+        rows = self._rows(robot._geom_joint[np.array(found_g, dtype=np.intp)], P, N)
+        rows.setflags(write=False)
+        for k in np.argsort(found_d, kind="stable"):
+            g = found_g[k]
+            out.append(
+                DistancePair(
+                    names[g], found_o[k], found_d[k], P[k], Q[k], N[k], rows[k], frames[g], None
                 )
-        out.sort(key=lambda p: p.distance)
+            )
         return out
 
     def self_distances(self, *, max_distance: float = math.inf) -> list[DistancePair]:
@@ -439,32 +451,36 @@ class RobotState:
             candidates = np.flatnonzero(gaps <= md)
         gm, gd = robot.collision_model, ws.geometry_data
         joints, frames, names = robot._geom_joint, robot._geom_frame, robot.geometry_names
+        found_d: list[float] = []
+        found_k: list[int] = []
+        pa: list[np.ndarray] = []
+        pb: list[np.ndarray] = []
+        nn: list[np.ndarray] = []
         for k in candidates:
             k = int(k)
             res = pin.computeDistance(gm, gd, k)
-            d = float(res.min_distance)
+            d = res.min_distance
             if d > md:
                 continue
-            a, b = int(pairs[k, 0]), int(pairs[k, 1])
-            pa = np.array(res.getNearestPoint1())
-            pb = np.array(res.getNearestPoint2())
-            n = -np.array(res.normal)
-            n /= np.linalg.norm(n)
-            row = self._row(int(joints[a]), pa, n) - self._row(int(joints[b]), pb, n)
+            found_d.append(d)
+            found_k.append(k)
+            pa.append(res.getNearestPoint1())
+            pb.append(res.getNearestPoint2())
+            nn.append(np.array(res.normal))
+        if not found_d:
+            return out
+        a_idx = pairs[found_k, 0]
+        b_idx = pairs[found_k, 1]
+        P, Q, N = _stack(pa, pb, nn)
+        rows = self._rows(joints[a_idx], P, N) - self._rows(joints[b_idx], Q, N)
+        rows.setflags(write=False)
+        for i in np.argsort(found_d, kind="stable"):
+            a, b = int(a_idx[i]), int(b_idx[i])
             out.append(
                 DistancePair(
-                    names[a],
-                    names[b],
-                    d,
-                    _frozen(pa),
-                    _frozen(pb),
-                    _frozen(n),
-                    _frozen(row),
-                    frames[a],
-                    frames[b],
+                    names[a], names[b], found_d[i], P[i], Q[i], N[i], rows[i], frames[a], frames[b]
                 )
             )
-        out.sort(key=lambda p: p.distance)
         return out
 
     # ------------------------------------------------------------------ contacts
