@@ -20,12 +20,21 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from e2e.viser_harness import (
+
+# Make `import viser_harness` work from any test here, whatever pytest's rootdir,
+# pythonpath or import mode (the repo uses --import-mode=importlib, which does not put
+# test directories on sys.path).
+_HERE = Path(__file__).resolve().parent
+if str(_HERE) not in sys.path:
+    sys.path.insert(0, str(_HERE))
+
+from viser_harness import (  # noqa: E402
     CHROMIUM_ARGS,
     CHROMIUM_PATH,
     INSTALL_HINT,
@@ -33,8 +42,6 @@ from e2e.viser_harness import (
     save_screenshot,
     start_viser_server,
 )
-
-_HERE = Path(__file__).resolve().parent
 
 
 def pytest_configure(config: pytest.Config) -> None:

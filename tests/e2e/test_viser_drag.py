@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from e2e.viser_harness import (
+from viser_harness import (
     EventLog,
     assert_no_page_errors,
     closest_point_parameter,

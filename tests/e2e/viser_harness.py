@@ -2,9 +2,9 @@
 
 Everything here is plain functions so tests (and the demo's tests) can import them:
 
-    from e2e.viser_harness import open_viser, set_camera, drag, ...
+    from viser_harness import open_viser, set_camera, drag, ...
 
-(`tests/` is on pytest's ``pythonpath``, so ``e2e`` is importable.)
+(tests/e2e/conftest.py puts this directory on ``sys.path``.)
 
 The pieces:
 
