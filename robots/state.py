@@ -13,16 +13,16 @@ reports).
 Lifetime: a state reads its robot's Pinocchio workspace, which the next
 ``robot.state(...)`` overwrites; from then on every read of the old state
 raises :class:`~hqp.robots.StaleStateError` instead of returning numbers of
-the wrong configuration. Arrays a state returns are copies the caller owns
-(or read-only views, for :attr:`RobotState.q`), so they stay valid.
+the wrong configuration. Arrays a state returns are copies the caller owns,
+or read-only arrays owned by the state (``q``, ``com``, ``com_jacobian``, the
+fields of a :class:`DistancePair`), so they stay valid after the next tick.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import coal
 import numpy as np
@@ -43,11 +43,11 @@ __all__ = ["DistancePair", "RobotState"]
 _REFERENCES = (pin.LOCAL, pin.WORLD, pin.LOCAL_WORLD_ALIGNED)
 
 
-@dataclass(frozen=True, slots=True)
-class DistancePair:
+class DistancePair(NamedTuple):
     """Closest points between a robot collision body and another object.
 
-    All vectors are in the world frame, in metres. The arrays are read-only.
+    An immutable named tuple (fields below; compare pairs by identity, not
+    value). All vectors are in the world frame, in metres, and read-only.
 
     Attributes:
         body: Name of the robot collision geometry (see ``Robot.geometry_names``).
@@ -75,15 +75,20 @@ class DistancePair:
     body_frame: str
     other_frame: str | None
 
+    # Tuple equality would compare arrays element-wise (ambiguous): use identity.
+    __eq__ = object.__eq__
+    __ne__ = object.__ne__
+    __hash__ = object.__hash__
 
-def _stack(
-    pa: list[np.ndarray], pb: list[np.ndarray], normals: list[np.ndarray]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Read-only (K, 3) witness points and unit normals from ``other`` to ``body``."""
-    P = np.array(pa, dtype=float)
-    Q = np.array(pb, dtype=float)
-    N = -np.array(normals, dtype=float)  # coal's normal points from o1 (body) to o2
-    N /= np.linalg.norm(N, axis=1, keepdims=True)
+
+def _stack(triples: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Read-only (K, 3) witness points and unit normals from flat ``[p1, p2, n, ...]``.
+
+    Normals are flipped to point from ``other`` (coal's o2) to ``body`` (o1).
+    """
+    A = np.array(triples, dtype=float)
+    P, Q, N = A[0::3], A[1::3], -A[2::3]
+    N /= np.sqrt((N * N).sum(axis=1))[:, None]
     for a in (P, Q, N):
         a.setflags(write=False)
     return P, Q, N
@@ -113,6 +118,7 @@ class RobotState:
         "_com",
         "_com_jacobian",
         "_generation",
+        "_oMg",
         "_q",
         "_robot",
         "_transform_ready",
@@ -137,6 +143,7 @@ class RobotState:
         self._com_jacobian = com_jacobian
         self._J: np.ndarray | None = None
         self._centres: np.ndarray | None = None
+        self._oMg: list[pin.SE3] | None = None
         self._transform_ready: set[int] = set()
 
     # ------------------------------------------------------------------ basics
@@ -268,6 +275,7 @@ class RobotState:
         """
         p = as_vector(point, "point_jacobian: point", error=InvalidGeometryError, size=3)
         joint = self._robot.model.frames[self._frame(frame)].parentJoint
+        self._live()
         J = self._world_jacobian()
         skew = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
         return (J[:3] - skew @ J[3:]) * self._robot._support[joint]
@@ -301,20 +309,28 @@ class RobotState:
         gid = self._robot.geometry_id(name)
         return pin.SE3(self._live().geometry_data.oMg[gid])
 
+    def _placements(self) -> list[pin.SE3]:
+        """World placements of the collision objects, read from Pinocchio once per state."""
+        if self._oMg is None:
+            self._oMg = list(self._live().geometry_data.oMg)
+        return self._oMg
+
     def _geometry_centres(self) -> np.ndarray:
+        """World centres (G, 3) of the collision objects' bounding spheres."""
         if self._centres is None:
-            ws = self._live()
             robot = self._robot
-            centres = np.array([M.translation for M in ws.geometry_data.oMg]).reshape(-1, 3)
+            oMg = self._placements()
+            centres = np.array([M.translation for M in oMg]).reshape(-1, 3)
             for g in robot._geom_offset:
-                centres[g] = ws.geometry_data.oMg[g].act(robot._geom_centres[g])
+                centres[g] = oMg[g].act(robot._geom_centres[g])
             self._centres = centres
         return self._centres
 
     def _transform(self, g: int) -> coal.Transform3s:
+        """The workspace's coal transform of object ``g``, set from this state once."""
         tf = self._ws.transforms[g]
         if g not in self._transform_ready:
-            M = self._ws.geometry_data.oMg[g]
+            M = self._placements()[g]
             tf.setTransform(M.rotation, M.translation)
             self._transform_ready.add(g)
         return tf
@@ -369,26 +385,28 @@ class RobotState:
         out: list[DistancePair] = []
         if len(idx) == 0 or not obstacles:
             return out
-        centres = self._geometry_centres()[idx]
-        radii = robot._geom_radii[idx]
         req, res = ws.request, ws.result
         shapes, frames, names = robot._geom_shapes, robot._geom_frame, robot.geometry_names
+        snapshots = [ob._snapshot() for ob in obstacles]
+        if math.isinf(md) and md > 0:
+            candidates = [idx.tolist()] * len(obstacles)
+        else:  # bounding spheres: centre gap minus radii is a lower bound of the distance
+            centres = self._geometry_centres()[idx]
+            diff = centres[None, :, :] - np.array([c for _, c in snapshots])[:, None, :]
+            limit = (
+                robot._geom_radii[idx][None, :]
+                + np.array([ob.bounding_radius for ob in obstacles])[:, None]
+                + md
+            )
+            near = ((diff * diff).sum(axis=2) <= limit * limit) & (limit >= 0.0)
+            candidates = [idx[row].tolist() for row in near]
         found_d: list[float] = []
         found_g: list[int] = []
         found_o: list[str] = []
-        pa: list[np.ndarray] = []
-        pb: list[np.ndarray] = []
-        nn: list[np.ndarray] = []
-        for ob in obstacles:
-            tf_o, c_o = ob._snapshot()
-            if math.isinf(md) and md > 0:
-                candidates = idx
-            else:
-                gaps = np.linalg.norm(centres - c_o, axis=1) - radii - ob.bounding_radius
-                candidates = idx[gaps <= md]
+        triples: list[np.ndarray] = []
+        for ob, (tf_o, _), bodies_near in zip(obstacles, snapshots, candidates, strict=True):
             shape_o = ob.shape
-            for g in candidates:
-                g = int(g)
+            for g in bodies_near:
                 res.clear()
                 d = coal.distance(shapes[g], self._transform(g), shape_o, tf_o, req, res)
                 if d > md:
@@ -396,15 +414,15 @@ class RobotState:
                 found_d.append(d)
                 found_g.append(g)
                 found_o.append(ob.name)
-                pa.append(res.getNearestPoint1())
-                pb.append(res.getNearestPoint2())
-                nn.append(np.array(res.normal))  # a view into the reused result
+                # res.normal is a view into the reused result: copy it
+                triples += (res.getNearestPoint1(), res.getNearestPoint2(), np.array(res.normal))
         if not found_d:
             return out
-        P, Q, N = _stack(pa, pb, nn)
+        P, Q, N = _stack(triples)
         rows = self._rows(robot._geom_joint[np.array(found_g, dtype=np.intp)], P, N)
         rows.setflags(write=False)
-        for k in np.argsort(found_d, kind="stable"):
+        P, Q, N, rows = list(P), list(Q), list(N), list(rows)
+        for k in np.argsort(found_d, kind="stable").tolist():
             g = found_g[k]
             out.append(
                 DistancePair(
@@ -448,34 +466,31 @@ class RobotState:
                 - r[pairs[:, 0]]
                 - r[pairs[:, 1]]
             )
-            candidates = np.flatnonzero(gaps <= md)
+            candidates = np.flatnonzero(gaps <= md).tolist()
         gm, gd = robot.collision_model, ws.geometry_data
         joints, frames, names = robot._geom_joint, robot._geom_frame, robot.geometry_names
         found_d: list[float] = []
         found_k: list[int] = []
-        pa: list[np.ndarray] = []
-        pb: list[np.ndarray] = []
-        nn: list[np.ndarray] = []
+        triples: list[np.ndarray] = []
         for k in candidates:
-            k = int(k)
             res = pin.computeDistance(gm, gd, k)
             d = res.min_distance
             if d > md:
                 continue
             found_d.append(d)
             found_k.append(k)
-            pa.append(res.getNearestPoint1())
-            pb.append(res.getNearestPoint2())
-            nn.append(np.array(res.normal))
+            triples += (res.getNearestPoint1(), res.getNearestPoint2(), np.array(res.normal))
         if not found_d:
             return out
         a_idx = pairs[found_k, 0]
         b_idx = pairs[found_k, 1]
-        P, Q, N = _stack(pa, pb, nn)
+        P, Q, N = _stack(triples)
         rows = self._rows(joints[a_idx], P, N) - self._rows(joints[b_idx], Q, N)
         rows.setflags(write=False)
-        for i in np.argsort(found_d, kind="stable"):
-            a, b = int(a_idx[i]), int(b_idx[i])
+        P, Q, N, rows = list(P), list(Q), list(N), list(rows)
+        a_idx, b_idx = a_idx.tolist(), b_idx.tolist()
+        for i in np.argsort(found_d, kind="stable").tolist():
+            a, b = a_idx[i], b_idx[i]
             out.append(
                 DistancePair(
                     names[a], names[b], found_d[i], P[i], Q[i], N[i], rows[i], frames[a], frames[b]

@@ -207,7 +207,8 @@ def test_humanoid_standing_com_is_inside_the_support_polygon(humanoid):
     com = state.com[:2]
     edges = np.roll(poly, -1, axis=0) - poly
     cross = edges[:, 0] * (com[1] - poly[:, 1]) - edges[:, 1] * (com[0] - poly[:, 0])
-    assert np.all(cross > 0.02)  # counter-clockwise polygon, CoM > 2 cm inside each edge
+    inside = cross / np.linalg.norm(edges, axis=1)  # signed distance to each edge
+    assert np.all(inside > 0.05)  # counter-clockwise polygon, CoM > 5 cm inside each edge
     assert 0.6 < state.com[2] < 0.75
     np.testing.assert_allclose(
         state.com,
@@ -234,7 +235,7 @@ def test_humanoid_collision_model_is_primitives_with_no_pair_touching_at_q0(huma
     state = humanoid.state(humanoid.q0)
     closest = state.self_distances()
     assert len(closest) == len(humanoid.self_collision_pairs) > 300
-    assert closest[0].distance > 0.01
+    assert closest[0].distance > 0.02
     pairs = set(humanoid.self_collision_pairs)
     assert ("left_knee_link_0", "right_knee_link_0") in pairs
     assert ("torso_link_0", "left_rubber_hand_0") in pairs
