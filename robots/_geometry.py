@@ -23,7 +23,6 @@ from pathlib import Path
 import coal
 import numpy as np
 import pinocchio as pin
-import trimesh
 from scipy.spatial import ConvexHull, QhullError
 
 #: Sphere centres must lie this close (m) to a cylinder's end centres to be merged.
@@ -212,6 +211,8 @@ def _mesh_vertices(obj: pin.GeometryObject) -> np.ndarray:
     geometry = obj.geometry
     if isinstance(geometry, coal.BVHModelBase):
         return np.asarray(geometry.vertices(), dtype=float)
+    import trimesh  # imported on first use: ~0.2 s
+
     mesh = trimesh.load(obj.meshPath, force="mesh", process=False)
     return np.asarray(mesh.vertices, dtype=float) * np.asarray(obj.meshScale)
 
@@ -226,6 +227,8 @@ def fit_mesh_file(path: str | Path, *, scale: Sequence[float] = (1.0, 1.0, 1.0))
     Returns:
         ``(shape, placement)`` as :func:`fit_capsule`, in the mesh frame.
     """
+    import trimesh  # imported on first use: ~0.2 s
+
     mesh = trimesh.load(str(path), force="mesh", process=False)
     return fit_capsule(np.asarray(mesh.vertices, dtype=float) * np.asarray(scale, dtype=float))
 

@@ -255,8 +255,8 @@ class RobotState:
             self._J = J
         return self._J
 
-    def point_jacobian(self, frame: str, point: Any) -> np.ndarray:
-        """Linear Jacobian (3, nv) of a world point rigidly attached to ``frame``'s body.
+    def point_jacobian(self, frame_or_joint: str, point_world: Any) -> np.ndarray:
+        """Linear Jacobian (3, nv) of a world point rigidly attached to a body.
 
         From Pinocchio's joint Jacobians ``data.J`` (WORLD convention: linear
         part ``J_v`` is the velocity of the body point at the world origin,
@@ -266,15 +266,19 @@ class RobotState:
         placed at ``p``.
 
         Args:
-            frame: Any frame (joint names are frames too) on the body.
-            point: The point (3,) in the world frame, metres, at this configuration.
+            frame_or_joint: A frame on the body, or the name of its joint (every
+                joint is also a Pinocchio frame).
+            point_world: The point (3,) in the world frame, metres, at this
+                configuration.
 
         Raises:
-            UnknownFrameError: Unknown frame.
-            InvalidGeometryError: ``point`` is not a finite (3,) vector.
+            UnknownFrameError: Unknown frame or joint name.
+            InvalidGeometryError: ``point_world`` is not a finite (3,) vector.
         """
-        p = as_vector(point, "point_jacobian: point", error=InvalidGeometryError, size=3)
-        joint = self._robot.model.frames[self._frame(frame)].parentJoint
+        p = as_vector(
+            point_world, "point_jacobian: point_world", error=InvalidGeometryError, size=3
+        )
+        joint = self._robot.model.frames[self._frame(frame_or_joint)].parentJoint
         self._live()
         J = self._world_jacobian()
         skew = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])

@@ -181,5 +181,5 @@ def test_the_com_jacobian_matches_finite_differences_including_the_base(humanoid
 
 def test_the_point_jacobian_rejects_a_malformed_point(panda):
     state = panda.state(panda.q0)
-    with pytest.raises(robots.InvalidGeometryError, match="point has length 2, expected 3"):
+    with pytest.raises(robots.InvalidGeometryError, match="point_world has length 2, expected 3"):
         state.point_jacobian("panda_link3", [0.0, 0.1])
