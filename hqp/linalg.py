@@ -59,8 +59,8 @@ def damped_pinv(
     Args:
         M: Matrix of shape (m, n).
         damping: λ ≥ 0, in the units of M's singular values.
-        atol: Absolute floor, applied when ``damping == 0``.
-        rtol: Relative floor, applied when ``damping == 0``.
+        atol: Absolute singular-value floor (below it, σ counts as 0).
+        rtol: Relative singular-value floor.
 
     Returns:
         The damped inverse, shape (n, m).
@@ -71,7 +71,10 @@ def damped_pinv(
     if m == 0 or n == 0:
         return np.zeros((n, m))
     U, s, Vt = np.linalg.svd(M, full_matrices=False)
-    return (Vt.T * (s / (s**2 + damping**2))) @ U.T
+    # Floor the noise singular values too: as λ → 0, σ/(σ² + λ²) → 1/σ would
+    # otherwise invert round-off of a rank-deficient M.
+    r = _rank_cut(s, atol, rtol)
+    return (Vt[:r].T * (s[:r] / (s[:r] ** 2 + damping**2))) @ U[:, :r].T
 
 
 def nullspace_basis(M: np.ndarray, *, atol: float = ATOL, rtol: float = RTOL) -> np.ndarray:

@@ -2,11 +2,12 @@
 
 The cascade's level QPs are convex but often only semidefinite (fewer task
 rows than free variables). Solvers that accept semidefinite Hessians
-(ProxQP, OSQP, ...) get the problem as is. Solvers that need a strictly
-convex problem (quadprog, DAQP) get it through a proximal-point loop:
+(ProxQP, OSQP, ...) get the problem as is, and fall back to the loop below
+if they fail on it. Solvers that need a strictly convex problem (quadprog,
+DAQP) always get it through a proximal-point loop:
 ``min f(z) + μ/2 ||z − z_j||²`` is solved repeatedly with ``z_j`` the previous
-iterate, which converges to a minimiser of ``f`` itself, so the level's
-optimum is not biased by the regularisation.
+iterate and μ shrinking, which converges to a minimiser of ``f`` itself, so
+the level's optimum is not biased by the regularisation.
 """
 
 from __future__ import annotations
@@ -43,8 +44,10 @@ class SolverSpec:
 # constraint of every level below: a loose optimum shifts the whole hierarchy.
 SOLVER_SPECS: dict[str, SolverSpec] = {
     "proxqp": SolverSpec({"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense"}),
-    # OSQP 1.x prints a line on every solve when polishing finds no active
-    # set, whatever `verbose` says; tight ADMM tolerances reach 1e-8 without it.
+    # Polishing off: OSQP 1.x prints a line on every solve where polishing finds
+    # no active set, whatever `verbose` says (osqp/osqp#785), and a polished
+    # step can be accepted far outside tolerance (osqp/osqp#790). Tight ADMM
+    # tolerances reach ~1e-9 without it, at the cost of many iterations.
     "osqp": SolverSpec(
         {
             "eps_abs": 1e-10,
@@ -55,7 +58,8 @@ SOLVER_SPECS: dict[str, SolverSpec] = {
         },
         sparse=True,
     ),
-    "daqp": SolverSpec(strictly_convex=True),
+    # DAQP's default primal tolerance (1e-6) would leak into the rows held below.
+    "daqp": SolverSpec({"primal_tol": 1e-12, "dual_tol": 1e-12}, strictly_convex=True),
     "quadprog": SolverSpec(strictly_convex=True),
     "cvxopt": SolverSpec({"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10}),
     "clarabel": SolverSpec(
@@ -64,11 +68,19 @@ SOLVER_SPECS: dict[str, SolverSpec] = {
     "piqp": SolverSpec({"eps_abs": 1e-10, "eps_rel": 1e-10}),
 }
 
-#: Relative weight μ of the proximal term, times ``max(1, max diag P)``.
+#: Initial weight μ of the proximal term, times ``max(1, max diag P)``.
 PROXIMAL_WEIGHT = 1e-4
+#: μ is multiplied by this after each proximal step, down to the floor below.
+PROXIMAL_SHRINK = 0.1
+#: Smallest μ, times ``max(1, max diag P)``.
+PROXIMAL_WEIGHT_MIN = 1e-9
 #: The proximal loop stops when a step is below this, relative to ``1 + ||z||``.
 PROXIMAL_TOL = 1e-12
 PROXIMAL_MAX_ITER = 60
+#: Largest primal residual, dual residual and duality gap accepted from a solver.
+KKT_TOL = 1e-7
+#: Tried in turn when the requested solver fails: exact active-set solvers first.
+FALLBACK_SOLVERS = ("daqp", "quadprog", "proxqp")
 
 
 def installed_solvers() -> tuple[str, ...]:
@@ -96,37 +108,76 @@ def solve_qp(
     q: np.ndarray,
     G: np.ndarray | None,
     h: np.ndarray | None,
+    A: np.ndarray | None = None,
+    b: np.ndarray | None = None,
     *,
     solver: str,
-) -> np.ndarray | None:
-    """Solve ``min ½ xᵀP x + qᵀx  s.t.  G x ≤ h`` with accurate settings.
+) -> tuple[np.ndarray | None, str | None]:
+    """Solve ``min ½ xᵀP x + qᵀx  s.t.  G x ≤ h,  A x = b`` with accurate settings.
+
+    An answer counts only if its KKT residuals (primal, dual, duality gap) are
+    below :data:`KKT_TOL`. If ``solver`` gives none, the solvers of
+    :data:`FALLBACK_SOLVERS` are tried in turn, so a control loop always gets
+    the best answer some installed solver can give; the caller reports which.
 
     Args:
         P: Symmetric positive semidefinite Hessian, shape (n, n).
         q: Linear term, shape (n,).
         G: Inequality matrix, shape (p, n), or ``None``.
         h: Inequality bounds, shape (p,), finite, or ``None``.
+        A: Equality matrix, shape (e, n), or ``None``.
+        b: Equality targets, shape (e,), or ``None``.
         solver: An installed qpsolvers solver name.
 
     Returns:
-        The minimiser, or ``None`` if the solver failed.
+        ``(x, name)``: the minimiser and the solver that produced it, or
+        ``(None, None)`` if every solver failed.
     """
-    spec = SOLVER_SPECS.get(solver, SolverSpec())
     if G is not None and G.shape[0] == 0:
         G = h = None
+    if A is not None and A.shape[0] == 0:
+        A = b = None
+    installed = installed_solvers()
+    for name in (solver, *(s for s in FALLBACK_SOLVERS if s != solver and s in installed)):
+        x = _solve_with(P, q, G, h, A, b, name)
+        if x is not None:
+            return x, name
+    return None, None
+
+
+def _solve_with(
+    P: np.ndarray,
+    q: np.ndarray,
+    G: np.ndarray | None,
+    h: np.ndarray | None,
+    A: np.ndarray | None,
+    b: np.ndarray | None,
+    solver: str,
+) -> np.ndarray | None:
+    spec = SOLVER_SPECS.get(solver, SolverSpec())
     if not spec.strictly_convex:
-        return _call(P, q, G, h, solver, spec)
-    mu = PROXIMAL_WEIGHT * max(1.0, float(np.max(np.diag(P))))
-    H = P + mu * np.eye(P.shape[0])
+        x = _call(P, q, G, h, A, b, solver, spec)
+        if x is not None:
+            return x
+        # Semidefinite problems sometimes trip a solver's infeasibility
+        # detection (ProxQP reports "dual infeasible" on a bounded least-squares
+        # objective whose null direction carries 1e-16 of round-off); the
+        # proximal loop below gives it a strictly convex problem instead.
+    scale = max(1.0, float(np.max(np.diag(P))))
+    mu = PROXIMAL_WEIGHT * scale
     z = np.zeros(P.shape[0])
+    eye = np.eye(P.shape[0])
     for _ in range(PROXIMAL_MAX_ITER):
-        z_next = _call(H, q - mu * z, G, h, solver, spec)
+        z_next = _call(P + mu * eye, q - mu * z, G, h, A, b, solver, spec)
         if z_next is None:
             return None
         step = float(np.linalg.norm(z_next - z))
         z = z_next
         if step <= PROXIMAL_TOL * (1.0 + float(np.linalg.norm(z))):
             break
+        # Shrinking μ makes the loop converge superlinearly where P is weakly
+        # curved; the floor keeps P + μI well enough conditioned for Cholesky.
+        mu = max(mu * PROXIMAL_SHRINK, PROXIMAL_WEIGHT_MIN * scale)
     return z
 
 
@@ -135,18 +186,23 @@ def _call(
     q: np.ndarray,
     G: np.ndarray | None,
     h: np.ndarray | None,
+    A: np.ndarray | None,
+    b: np.ndarray | None,
     solver: str,
     spec: SolverSpec,
 ) -> np.ndarray | None:
     if spec.sparse:
         P = sp.csc_matrix(P)
         G = None if G is None else sp.csc_matrix(G)
-    problem = qpsolvers.Problem(P, q, G, h)
+        A = None if A is None else sp.csc_matrix(A)
+    problem = qpsolvers.Problem(P, q, G, h, A, b)
     try:
         result = qpsolvers.solve_problem(problem, solver=solver, **spec.settings)
-    except (qpsolvers.SolverError, ValueError, ArithmeticError):
-        # Treated as a failed level by the caller: a control loop must not crash.
-        return None
-    if not result.found or result.x is None or not np.all(np.isfinite(result.x)):
+        if not result.found or result.x is None or not np.all(np.isfinite(result.x)):
+            return None
+        if not result.is_optimal(KKT_TOL):
+            return None  # "solved" but not to the accuracy the hierarchy needs
+    except (qpsolvers.QPError, ValueError, ArithmeticError):
+        # A failed QP is reported by the caller; a control loop must not crash.
         return None
     return np.asarray(result.x, dtype=float)

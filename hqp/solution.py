@@ -14,8 +14,9 @@ import numpy as np
 #:   least residual/violation possible there (backend ``"hqp"`` only).
 #: - ``"unsatisfied"``: not met by a projector backend, which gives no optimality
 #:   guarantee for a level it cannot meet.
-#: - ``"solver_failure"``: the QP solver failed on this level; the result keeps
-#:   the higher levels' solution and this level did not move it.
+#: - ``"solver_failure"``: every QP solver (the requested one and the fallbacks)
+#:   failed on this level; the result keeps the higher levels' solution and this
+#:   level did not move it.
 LevelStatus = Literal["satisfied", "best_effort", "unsatisfied", "solver_failure"]
 
 
@@ -32,6 +33,9 @@ class LevelResult:
         method: How the level was solved: ``"svd"`` (closed-form least squares in
             the remaining null space), ``"qp"`` (a QP through qpsolvers),
             ``"projector"`` (a projector formula), or ``"none"`` (no freedom left).
+        solver: The QP solver that produced this level's step (after a failure of
+            the requested one, the fallback that succeeded), or ``None`` when no
+            QP was solved for it.
         active_inequalities: For projector backends, how many inequality rows
             were enforced as equalities at their nearest bound (active set);
             0 for ``"hqp"``, which treats inequalities exactly.
@@ -44,6 +48,7 @@ class LevelResult:
     violation: float
     status: LevelStatus
     method: str
+    solver: str | None = None
     active_inequalities: int = 0
     solve_time: float = 0.0
 

@@ -111,24 +111,37 @@ def solve(
     if backend == "hqp":
         qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
         t0 = time.perf_counter()
-        x, methods, times, outcome = solve_cascade(levels, solver=qp_solver)
+        cascade = solve_cascade(levels, solver=qp_solver)
         elapsed = time.perf_counter() - t0
-        failed = [i for i, o in enumerate(outcome) if o == "failed"]
-        if failed:
+        if cascade.failed:
             notes.append(
-                f"QP solver {qp_solver!r} failed on level(s) {failed}; those levels "
-                "were skipped and the higher levels' solution kept"
+                f"QP solver {qp_solver!r} failed on level(s) {cascade.failed}; those "
+                "levels were skipped and the higher levels' solution kept"
+            )
+        fallbacks = {
+            k: used for k, used in enumerate(cascade.solvers) if used not in (None, qp_solver)
+        }
+        if fallbacks:
+            notes.append(
+                f"QP solver {qp_solver!r} failed on level(s) {sorted(fallbacks)}; solved "
+                f"with the fallback solver(s) {fallbacks}"
+            )
+        if not cascade.minimum_norm:
+            notes.append(
+                f"QP solver {qp_solver!r} failed on the final minimum-norm step: x is a "
+                "lexicographic optimum but not necessarily the smallest one"
             )
         results = _results(
             levels,
-            x,
+            cascade.x,
             tolerance,
             unmet="best_effort",
-            methods=methods,
-            times=times,
-            failed=set(failed),
+            methods=cascade.methods,
+            solvers=cascade.solvers,
+            times=cascade.times,
+            failed=set(cascade.failed),
         )
-        return Solution(x, results, backend, qp_solver, elapsed, tolerance, tuple(notes))
+        return Solution(cascade.x, results, backend, qp_solver, elapsed, tolerance, tuple(notes))
 
     method = _projector_method(backend, levels, damping, priority_weights, alpha)
     t0 = time.perf_counter()
@@ -220,6 +233,7 @@ def _results(
     *,
     unmet: LevelStatus,
     methods: list[str],
+    solvers: list[str | None] | None = None,
     times: list[float] | None = None,
     active: list[int] | None = None,
     failed: set[int] = frozenset(),
@@ -242,6 +256,7 @@ def _results(
                 violation=viol,
                 status=status,
                 method=methods[i],
+                solver=None if solvers is None else solvers[i],
                 active_inequalities=0 if active is None else active[i],
                 solve_time=0.0 if times is None else times[i],
             )

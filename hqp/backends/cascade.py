@@ -20,8 +20,9 @@ equalities; the satisfied ones remain inequalities for every level below,
 their bounds widened by the solver's last few ulps so that ``z = 0`` is
 always feasible for the next level.
 
-Levels without inequality rows, and with none inherited, are solved in closed
-form by a pseudo-inverse of ``A_k Z``: the minimum-norm least-squares step.
+Each level first tries the closed form, a pseudo-inverse of ``A_k Z`` (the
+minimum-norm least-squares step); when that step keeps every inequality it
+is the QP's optimum and no QP is solved.
 A last QP (or projection) picks the minimum-norm ``x`` among all the
 lexicographic optima; it moves only inside the set they define.
 """
@@ -29,39 +30,102 @@ lexicographic optima; it moves only inside the set they define.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from hqp.level import Level, row_violation
-from hqp.linalg import nullspace_basis, pinv
+from hqp.linalg import ATOL, nullspace_basis, pinv
 from hqp.qp import solve_qp
 
 #: Inequality rows violated by more than this at a level's optimum are held as
 #: equalities below (conditioning only: the widened inequality is equivalent).
-VIOLATED_ROW_TOL = 1e-7
+VIOLATED_ROW_TOL = 1e-6
+#: Violation accepted when taking the least-squares step as the level's optimum.
+FEASIBILITY_TOL = 1e-12
+#: Inequality rows with ``upper − lower`` at most this are held as equalities.
+PINNED_WIDTH = 1e-9
+
+
+def _project(rows: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """``rows @ Z`` with round-off zeroed.
+
+    A row in the span of the held rows projects to ~1e-16, not 0; left as is,
+    a QP would read it as a real (tiny) coefficient and take huge steps
+    along it.
+    """
+    RZ = rows @ Z
+    scale = np.maximum(np.linalg.norm(rows, axis=1, keepdims=True), 1.0)
+    RZ[np.abs(RZ) <= ATOL * scale] = 0.0
+    return RZ
 
 
 def _two_sided_to_one_sided(
     G: np.ndarray, lo: np.ndarray, hi: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``lo ≤ G z ≤ hi`` as ``G' z ≤ h'``, dropping the infinite sides."""
-    up = np.isfinite(hi)
-    dn = np.isfinite(lo)
+    """``lo ≤ G z ≤ hi`` as ``G' z ≤ h'``, dropping the infinite sides.
+
+    Rows of zeros are dropped too: a held row that no longer depends on ``z``
+    is constant, and was kept feasible by construction; passed on, its
+    round-off (``0 ≤ −1e-16``) would make the QP infeasible.
+    """
+    live = np.any(G != 0.0, axis=1)
+    up = np.isfinite(hi) & live
+    dn = np.isfinite(lo) & live
     return np.vstack([G[up], -G[dn]]), np.concatenate([hi[up], -lo[dn]])
 
 
 class _Inherited:
-    """Inequality rows held from higher levels: ``lower ≤ C x ≤ upper``."""
+    """Inequality rows held from higher levels: ``lower ≤ C x ≤ upper``.
+
+    Rows are stored normalised (unit norm, first non-zero entry positive) and
+    parallel rows are merged into one by intersecting their intervals: two
+    rows ``c x ≤ 0`` and ``c x ≥ 0`` (a velocity limit and a position limit
+    on the same joint, say) would otherwise enclose a zero-width sliver that
+    defeats interior-point and ALM solvers.
+    """
 
     def __init__(self, n: int) -> None:
         self.C = np.zeros((0, n))
         self.lower = np.zeros(0)
         self.upper = np.zeros(0)
+        self._index: dict[bytes, int] = {}
 
-    def add(self, C: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
-        self.C = np.vstack([self.C, C])
-        self.lower = np.concatenate([self.lower, lower])
-        self.upper = np.concatenate([self.upper, upper])
+    def add(self, C: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """Hold rows; return the merged rows whose interval closed (to hold as equalities)."""
+        norms = np.linalg.norm(C, axis=1)
+        rows, lo_new, hi_new, touched = [], [], [], set()
+        for c, lo, hi, nrm in zip(C, lower, upper, norms, strict=True):
+            if nrm <= ATOL:
+                continue  # a constant row, feasible by construction
+            sign = 1.0 if c[np.flatnonzero(np.abs(c) > ATOL * nrm)[0]] > 0 else -1.0
+            c = sign * c / nrm
+            lo, hi = (lo / nrm, hi / nrm) if sign > 0 else (-hi / nrm, -lo / nrm)
+            key = np.round(c, 9).tobytes()
+            i = self._index.get(key)
+            if i is None:
+                self._index[key] = len(self.lower) + len(rows)
+                rows.append(c)
+                lo_new.append(lo)
+                hi_new.append(hi)
+            elif i < len(self.lower):
+                self.lower[i] = max(self.lower[i], lo)
+                self.upper[i] = min(self.upper[i], hi)
+                touched.add(i)
+            else:
+                j = i - len(self.lower)
+                lo_new[j], hi_new[j] = max(lo_new[j], lo), min(hi_new[j], hi)
+        if rows:
+            self.C = np.vstack([self.C, np.array(rows)])
+            self.lower = np.concatenate([self.lower, lo_new])
+            self.upper = np.concatenate([self.upper, hi_new])
+        closed = self.upper - self.lower <= PINNED_WIDTH
+        if not closed.any():
+            return np.zeros((0, self.C.shape[1]))
+        pinned_rows = self.C[closed]
+        self.C, self.lower, self.upper = self.C[~closed], self.lower[~closed], self.upper[~closed]
+        self._index = {np.round(c, 9).tobytes(): i for i, c in enumerate(self.C)}
+        return pinned_rows
 
     def include(self, x: np.ndarray) -> None:
         """Widen the bounds to contain ``x`` (absorbs the solver's residual error)."""
@@ -70,83 +134,123 @@ class _Inherited:
             self.lower = np.minimum(self.lower, values)
             self.upper = np.maximum(self.upper, values)
 
+    def holds(self, x: np.ndarray) -> bool:
+        """Whether ``x`` keeps every held row (within :data:`FEASIBILITY_TOL`)."""
+        if self.C.shape[0] == 0:
+            return True
+        violation = row_violation(self.C @ x, self.lower, self.upper)
+        return bool(np.all(violation <= FEASIBILITY_TOL))
+
+    def in_nullspace(self, x: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The held rows as ``G z ≤ h`` for ``x + Z z``."""
+        Cx = self.C @ x
+        return _two_sided_to_one_sided(_project(self.C, Z), self.lower - Cx, self.upper - Cx)
+
     def __len__(self) -> int:
         return self.C.shape[0]
 
 
-def solve_cascade(
-    levels: tuple[Level, ...], *, solver: str
-) -> tuple[np.ndarray, list[str], list[float], list[str]]:
+@dataclass
+class CascadeResult:
+    """What :func:`solve_cascade` found.
+
+    Attributes:
+        x: The minimum-norm lexicographic optimum.
+        methods: Per level: ``"svd"``, ``"qp"`` or ``"none"`` (no freedom left).
+        solvers: Per level: the QP solver that produced its step (it differs
+            from the requested one after a fallback), or ``None`` without a QP.
+        times: Per level wall time in seconds.
+        failed: Indices of the levels whose QP failed (skipped, nothing held).
+        minimum_norm: Whether the final minimum-norm step succeeded (if not,
+            ``x`` is a lexicographic optimum but not necessarily the smallest).
+    """
+
+    x: np.ndarray
+    methods: list[str] = field(default_factory=list)
+    solvers: list[str | None] = field(default_factory=list)
+    times: list[float] = field(default_factory=list)
+    failed: list[int] = field(default_factory=list)
+    minimum_norm: bool = True
+
+
+def solve_cascade(levels: tuple[Level, ...], *, solver: str) -> CascadeResult:
     """Solve the hierarchy lexicographically.
 
     Args:
         levels: Validated levels of equal width ``n``, highest priority first.
         solver: Installed qpsolvers solver name.
-
-    Returns:
-        ``(x, methods, times, failed)``: the minimum-norm lexicographic optimum,
-        the method per level (``"svd"``, ``"qp"``, ``"none"``), the wall time
-        per level in seconds, and per level ``"ok"`` or ``"failed"``.
     """
     n = levels[0].n
     x = np.zeros(n)
     Z = np.eye(n)
     inherited = _Inherited(n)
-    methods: list[str] = []
-    times: list[float] = []
-    outcome: list[str] = []
+    result = CascadeResult(x)
 
-    for level in levels:
+    for k, level in enumerate(levels):
         t0 = time.perf_counter()
         r = Z.shape[1]
         if r == 0:
-            methods.append("none")
-            outcome.append("ok")
-            times.append(time.perf_counter() - t0)
+            result.methods.append("none")
+            result.solvers.append(None)
+            result.times.append(time.perf_counter() - t0)
             continue
 
-        M = level.A @ Z if level.A is not None else np.zeros((0, r))
+        M = _project(level.A, Z) if level.A is not None else np.zeros((0, r))
         rhs = level.b - level.A @ x if level.A is not None else np.zeros(0)
-        p = level.n_ineq
 
-        if p == 0 and len(inherited) == 0:
-            z = pinv(M) @ rhs
-            methods.append("svd")
-            failed = False
+        # Unconstrained least squares first: when it keeps every inequality
+        # (this level's with zero slack, and those held from above) it is the
+        # QP's optimum too, since it minimises a lower bound of the objective.
+        # In a control loop this is the common case (limits not active).
+        z = pinv(M) @ rhs
+        if _keeps_inequalities(level, inherited, x + Z @ z):
+            result.methods.append("svd")
+            result.solvers.append(None)
         else:
-            z = _level_qp(level, x, Z, M, rhs, inherited, solver=solver)
-            methods.append("qp")
-            failed = z is None
-        if failed:
-            # Keep the higher levels' solution and hold nothing for this level,
-            # so the levels below keep all the freedom they had.
-            outcome.append("failed")
-            times.append(time.perf_counter() - t0)
-            continue
-        x_new = x + Z @ z
+            result.methods.append("qp")
+            z, used = _level_qp(level, x, Z, M, rhs, inherited, solver=solver)
+            result.solvers.append(used)
+            if z is None:
+                # Keep the higher levels' solution and hold nothing for this
+                # level, so the levels below keep all the freedom they had.
+                result.failed.append(k)
+                result.times.append(time.perf_counter() - t0)
+                continue
+        x = x + Z @ z
 
         # Hold this level's optimum for every level below.
         held = [M]
-        if p:
-            values = level.C @ x_new
+        if level.C is not None:
+            values = level.C @ x
             viol = row_violation(values, level.lower, level.upper)
-            violated = viol > VIOLATED_ROW_TOL
-            held.append(level.C[violated] @ Z)
-            inherited.add(
-                level.C[~violated],
-                np.minimum(level.lower[~violated], values[~violated]),
-                np.maximum(level.upper[~violated], values[~violated]),
+            # A row at the same value at every optimum is an equality below:
+            # violated rows (unique optimal slack) and zero-width intervals.
+            pinned = (viol > VIOLATED_ROW_TOL) | (level.upper - level.lower <= PINNED_WIDTH)
+            held.append(_project(level.C[pinned], Z))
+            free = ~pinned
+            # Widen to the values reached, so that x stays feasible below.
+            closed = inherited.add(
+                level.C[free],
+                np.minimum(level.lower[free], values[free]),
+                np.maximum(level.upper[free], values[free]),
             )
-        inherited.include(x_new)
+            held.append(_project(closed, Z))
+        inherited.include(x)
         E = np.vstack(held)
         if E.shape[0]:
             Z = Z @ nullspace_basis(E)
-        x = x_new
-        outcome.append("ok")
-        times.append(time.perf_counter() - t0)
+        result.times.append(time.perf_counter() - t0)
 
-    x = _minimum_norm(x, Z, inherited, solver=solver)
-    return x, methods, times, outcome
+    result.x, result.minimum_norm = _minimum_norm(x, Z, inherited, solver=solver)
+    return result
+
+
+def _keeps_inequalities(level: Level, inherited: _Inherited, x: np.ndarray) -> bool:
+    """Whether ``x`` satisfies the level's inequality rows and the inherited ones."""
+    if level.C is not None:
+        if np.any(row_violation(level.C @ x, level.lower, level.upper) > FEASIBILITY_TOL):
+            return False
+    return inherited.holds(x)
 
 
 def _level_qp(
@@ -158,52 +262,56 @@ def _level_qp(
     inherited: _Inherited,
     *,
     solver: str,
-) -> np.ndarray | None:
-    """Solve one level's QP in ``(z, v)``; return ``z`` or ``None`` on failure."""
+) -> tuple[np.ndarray | None, str | None]:
+    """Solve one level's QP in ``y = (z, v)``; return ``z`` and the solver used."""
     r = Z.shape[1]
     p = level.n_ineq
-    # Variables y = [z (r), v (p)]; objective ½||M z − rhs||² + ½||v||².
+    # Objective ½||M z − rhs||² + ½||v||².
     P = np.zeros((r + p, r + p))
     P[:r, :r] = M.T @ M
     P[r:, r:] = np.eye(p)
     q = np.concatenate([-(M.T @ rhs), np.zeros(p)])
 
-    blocks_G = []
-    blocks_h = []
+    G_blocks, h_blocks = [], []
+    A_eq = b_eq = None
     if p:
-        # lower − C x ≤ C Z z + v ≤ upper − C x
+        # lower − C x ≤ C Z z + v ≤ upper − C x. A zero-width interval is an
+        # equality row (two opposite inequalities are degenerate for active-set
+        # solvers); the slack keeps every such row feasible and independent.
         Cx = level.C @ x
-        Gk = np.hstack([level.C @ Z, np.eye(p)])
-        G1, h1 = _two_sided_to_one_sided(Gk, level.lower - Cx, level.upper - Cx)
-        blocks_G.append(G1)
-        blocks_h.append(h1)
+        Gk = np.hstack([_project(level.C, Z), np.eye(p)])
+        lo, hi = level.lower - Cx, level.upper - Cx
+        pinned = level.upper - level.lower <= PINNED_WIDTH
+        if pinned.any():
+            A_eq, b_eq = Gk[pinned], 0.5 * (lo[pinned] + hi[pinned])
+        G1, h1 = _two_sided_to_one_sided(Gk[~pinned], lo[~pinned], hi[~pinned])
+        G_blocks.append(G1)
+        h_blocks.append(h1)
     if len(inherited):
-        Cx = inherited.C @ x
-        Gi = np.hstack([inherited.C @ Z, np.zeros((len(inherited), p))])
-        G2, h2 = _two_sided_to_one_sided(Gi, inherited.lower - Cx, inherited.upper - Cx)
-        blocks_G.append(G2)
-        blocks_h.append(h2)
-    G = np.vstack(blocks_G) if blocks_G else None
-    h = np.concatenate(blocks_h) if blocks_h else None
-    y = solve_qp(P, q, G, h, solver=solver)
-    return None if y is None else y[:r]
+        G2, h2 = inherited.in_nullspace(x, Z)
+        G_blocks.append(np.hstack([G2, np.zeros((G2.shape[0], p))]))
+        h_blocks.append(h2)
+    G = np.vstack(G_blocks) if G_blocks else None
+    h = np.concatenate(h_blocks) if h_blocks else None
+    y, used = solve_qp(P, q, G, h, A_eq, b_eq, solver=solver)
+    return (None, None) if y is None else (y[:r], used)
 
 
 def _minimum_norm(
     x: np.ndarray, Z: np.ndarray, inherited: _Inherited, *, solver: str
-) -> np.ndarray:
-    """The minimum-norm point of ``{x + Z z}`` that keeps every inherited inequality."""
+) -> tuple[np.ndarray, bool]:
+    """The minimum-norm point of ``{x + Z z}`` that keeps every inherited inequality.
+
+    Returns:
+        The point, and ``False`` if its QP failed (then ``x`` is returned as is).
+    """
     r = Z.shape[1]
     if r == 0:
-        return x
+        return x, True
     x_proj = x - Z @ (Z.T @ x)
-    if len(inherited) == 0:
-        return x_proj
-    values = inherited.C @ x_proj
-    if np.all(values >= inherited.lower) and np.all(values <= inherited.upper):
-        return x_proj
+    if inherited.holds(x_proj):
+        return x_proj, True
     # min ½||x + Z z||² = ½ zᵀz + (Zᵀx)ᵀz + const   (ZᵀZ = I)
-    Cx = inherited.C @ x
-    G, h = _two_sided_to_one_sided(inherited.C @ Z, inherited.lower - Cx, inherited.upper - Cx)
-    z = solve_qp(np.eye(r), Z.T @ x, G, h, solver=solver)
-    return x if z is None else x + Z @ z
+    G, h = inherited.in_nullspace(x, Z)
+    z, _ = solve_qp(np.eye(r), Z.T @ x, G, h, solver=solver)
+    return (x, False) if z is None else (x + Z @ z, True)
