@@ -55,7 +55,7 @@ def main() -> None:
         base = np.median(measure(lambda lv=levels: hqp.solve(lv, "extended"), repeats=args.repeats))
         print(f"\n{title} ({args.repeats} runs)")
         print(
-            f"{'backend':<24}{'median µs':>11}{'p95 µs':>10}{'× extended':>12}"
+            f"{'backend':<24}{'median µs':>11}{'p95 µs':>10}{'/ extended':>12}"
             f"{'level-2 residual':>18}"
         )
         for backend, opts in configs:

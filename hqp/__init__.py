@@ -20,6 +20,7 @@ from hqp.errors import (
 )
 from hqp.level import Level
 from hqp.linalg import damped_pinv, nullspace_basis, nullspace_projector, pinv
+from hqp.obstacle import OBSTACLE_FORMULAS, obstacle_velocity
 from hqp.qp import DEFAULT_SOLVER, installed_solvers
 from hqp.solution import LevelResult, LevelStatus, Solution
 from hqp.solve import BACKENDS, DEFAULT_DAMPING, DEFAULT_TOLERANCE, solve
@@ -32,6 +33,7 @@ __all__ = [
     "DEFAULT_DAMPING",
     "DEFAULT_SOLVER",
     "DEFAULT_TOLERANCE",
+    "OBSTACLE_FORMULAS",
     "HQPError",
     "InvalidHierarchyError",
     "InvalidLevelError",
@@ -47,6 +49,7 @@ __all__ = [
     "installed_solvers",
     "nullspace_basis",
     "nullspace_projector",
+    "obstacle_velocity",
     "pinv",
     "solve",
     "transition_lambda",
