@@ -42,7 +42,7 @@ DEFAULT_TOLERANCE = 1e-6
 
 # Which keyword options each backend takes (others are refused, not ignored).
 _OPTIONS: dict[str, frozenset[str]] = {
-    "hqp": frozenset({"solver"}),
+    "hqp": frozenset({"solver", "damping"}),
     "successive": frozenset({"alpha"}),
     "augmented": frozenset(),
     "extended": frozenset(),
@@ -68,7 +68,9 @@ def solve(
         backend: One of :data:`BACKENDS`.
         solver: QP solver of backend ``"hqp"``, by its qpsolvers name
             (default ``"proxqp"``); see :func:`hqp.installed_solvers`.
-        damping: λ of ``"dls_extended"`` and ``"priority_dls"`` (default 0.1).
+        damping: λ of ``"dls_extended"`` and ``"priority_dls"`` (default 0.1);
+            for ``"hqp"``, the per-level damping of the step (default 0: the
+            exact lexicographic optimum; see :func:`hqp.backends.cascade.solve_cascade`).
         priority_weights: ``(p₁, …, p_k)`` of ``"priority_dls"``, one positive
             weight per level, smaller = higher priority (default ``10**i``).
         alpha: Soft-priority blend α in [0, 1] of ``"successive"`` (default 1).
@@ -110,8 +112,9 @@ def solve(
     notes: list[str] = []
     if backend == "hqp":
         qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
+        lam = 0.0 if damping is None else _check_damping(damping)
         t0 = time.perf_counter()
-        cascade = solve_cascade(levels, solver=qp_solver)
+        cascade = solve_cascade(levels, solver=qp_solver, damping=lam)
         elapsed = time.perf_counter() - t0
         if cascade.failed:
             notes.append(
@@ -160,6 +163,16 @@ def solve(
     return Solution(x, results, backend, None, elapsed, tolerance, tuple(notes))
 
 
+def _check_damping(damping: Any) -> float:
+    try:
+        lam = float(damping)
+    except (TypeError, ValueError):
+        raise InvalidOptionError(f"damping must be a finite number ≥ 0, got {damping!r}") from None
+    if not (math.isfinite(lam) and lam >= 0):
+        raise InvalidOptionError(f"damping must be a finite number ≥ 0, got {damping}")
+    return lam
+
+
 def _check_levels(levels: Any) -> tuple[Level, ...]:
     if isinstance(levels, Level):
         raise InvalidHierarchyError("levels must be a sequence of Level, got a single Level")
@@ -200,9 +213,7 @@ def _projector_method(
         return augmented
     if backend == "extended":
         return extended
-    lam = DEFAULT_DAMPING if damping is None else float(damping)
-    if not (math.isfinite(lam) and lam >= 0):
-        raise InvalidOptionError(f"damping must be a finite number ≥ 0, got {damping}")
+    lam = DEFAULT_DAMPING if damping is None else _check_damping(damping)
     if backend == "dls_extended":
         return lambda tasks: dls_extended(tasks, damping=lam)
     if priority_weights is None:

@@ -11,7 +11,7 @@ import numpy as np
 
 from hqp._validation import as_vector
 from hqp.errors import HQPError, InvalidOptionError
-from hqp.robots import RobotState
+from hqp.robots import Robot, RobotState
 
 TaskKind = Literal["goal", "regularization", "constraint"]
 
@@ -77,6 +77,15 @@ class Task(ABC):
             raise InvalidOptionError(f"task name must be a non-empty string, got {name!r}")
         self.name = name
         self.gain = check_gain(gain, f"task {name!r}: gain")
+
+    def validate(self, robot: Robot) -> None:
+        """Check that the task fits ``robot`` (frame names, sizes); raise a clear error if not.
+
+        Called by :class:`~hqp.tasks.Controller` before the first tick, so a
+        misspelt frame fails at set-up, not in the control loop. The
+        default accepts any robot (tasks without names to check).
+        """
+        return None
 
     @abstractmethod
     def error(self, state: RobotState) -> np.ndarray:

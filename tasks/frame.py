@@ -105,14 +105,35 @@ class FrameTask(Task):
         self.mode = _check_mode(mode, f"task {self.name!r}")
         self.mask = _check_mask(mask, self.mode, f"task {self.name!r}")
         self.target = as_se3(target, f"task {self.name!r}: target")
+        self.target_velocity: np.ndarray | None = None
 
-    def set_target(self, target: Any) -> None:
+    def validate(self, robot) -> None:
+        """The frame must exist (the error lists close matches)."""
+        robot.frame_id(self.frame)
+
+    def set_target(self, target: Any, *, velocity: Any = None) -> None:
         """Replace the target (validated first; a bad target changes nothing).
 
+        Args:
+            target: See the class docstring.
+            velocity: Feed-forward velocity of a moving target (``"position"``
+                mode): ``ṗ*`` (3,) in m/s, world frame; the rows become
+                ``J q̇ = ṗ* − gain · e``, so a target moving at constant speed
+                is tracked without lag. ``None`` for a still target.
+
         Raises:
-            InvalidTargetError: See :func:`as_se3`.
+            InvalidTargetError: See :func:`as_se3`, or a bad velocity.
         """
-        self.target = as_se3(target, f"task {self.name!r}: target")
+        pose = as_se3(target, f"task {self.name!r}: target")
+        if velocity is None:
+            feedforward = None
+        elif self.mode != "position":
+            raise InvalidTargetError(
+                f"task {self.name!r}: a feed-forward velocity needs mode 'position'"
+            )
+        else:
+            feedforward = check_target_vector(velocity, 3, f"task {self.name!r}: velocity")
+        self.target, self.target_velocity = pose, feedforward
 
     def _full_error_and_jacobian(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
         T = state.placement(self.frame)
@@ -146,7 +167,10 @@ class FrameTask(Task):
     def rows(self, state: RobotState, *, dt: float) -> TaskRows:
         """``J q̇ = −gain · e`` for the selected axes (one frame lookup)."""
         e, J = self._full_error_and_jacobian(state)
-        return TaskRows(A=J[self.mask], b=-self.gain * np.asarray(e)[self.mask])
+        b = -self.gain * np.asarray(e)
+        if self.target_velocity is not None:
+            b = b + self.target_velocity
+        return TaskRows(A=J[self.mask], b=b[self.mask])
 
 
 class RelativeFrameTask(Task):
@@ -184,6 +208,11 @@ class RelativeFrameTask(Task):
             )
         self.frame, self.root, self.mode = frame, root, mode
         self.target = as_se3(target, f"task {self.name!r}: target")
+
+    def validate(self, robot) -> None:
+        """Both frames must exist (the error lists close matches)."""
+        robot.frame_id(self.frame)
+        robot.frame_id(self.root)
 
     def set_target(self, target: Any) -> None:
         """Replace ``root_T_target`` (validated first)."""

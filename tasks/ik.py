@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -52,6 +52,7 @@ def solve_ik(
     max_iterations: int = 200,
     max_step: float = 0.5,
     patience: int = 10,
+    on_iterate: Callable[[int, np.ndarray], None] | None = None,
     **options: Any,
 ) -> IKResult:
     """Iterate the stack from ``q_start`` until its goal tasks converge.
@@ -72,6 +73,8 @@ def solve_ik(
             steps are scaled down (keeps far targets from overshooting).
         patience: Iterations without a 1e-9 improvement of the goal error
             before stopping as ``"unreachable"``.
+        on_iterate: Called as ``on_iterate(k, q)`` after iteration ``k`` (for
+            progress reports or to record the path).
         **options: Backend options, as for :class:`Controller`.
 
     Raises:
@@ -113,6 +116,8 @@ def solve_ik(
         if largest > max_step:
             dv = dv * (max_step / largest)  # same direction, still inside the limits box
         q = robot.integrate(q, dv, 1.0)
+        if on_iterate is not None:
+            on_iterate(iterations, q.copy())
         err = goal_error(robot.state(q))
         if err < best - 1e-9 * max(1.0, best):
             stalled = 0

@@ -30,8 +30,9 @@ class JointLimitsTask(Task):
     back: where position and velocity/acceleration bounds conflict, the
     position bound wins, so the rows stay consistent (``lower ≤ upper``).
 
-    ``error`` is how far each joint is outside its range (rad or m, 0 inside),
-    and ``jacobian`` the corresponding selection rows.
+    ``error`` is the joints' positions (the bounded quantity) and ``jacobian``
+    the selection rows of their velocities; ``error_norm`` is how far the
+    worst joint is outside its range (0 inside).
 
     Args:
         robot: The robot (limits from its model).
@@ -39,6 +40,8 @@ class JointLimitsTask(Task):
         acceleration: Acceleration limit(s) (rad/s²), scalar or one per joint;
             ``None`` for none.
         gain: Rate of approach to the position limits (1/s); ``None`` for ``1/dt``.
+        margin: Guard band inside each position limit (rad or m): a QP solution
+            meets its bounds to ~1e-12, and the limits must hold exactly.
         name: Task name.
     """
 
@@ -51,14 +54,17 @@ class JointLimitsTask(Task):
         velocity: bool = True,
         acceleration: Any = None,
         gain: float | None = None,
+        margin: float = 1e-6,
         name: str = "joint limits",
     ) -> None:
         super().__init__(name=name, gain=1.0 if gain is None else gain)
         self._exact_step = gain is None
         iq, iv = _config_indices(robot)
         self._iq, self._iv = iq, iv
-        self._lo = robot.position_lower[iq]
-        self._hi = robot.position_upper[iq]
+        if not (np.isfinite(margin) and margin >= 0):
+            raise InvalidOptionError(f"task {name!r}: margin must be ≥ 0, got {margin!r}")
+        self._lo = robot.position_lower[iq] + margin
+        self._hi = robot.position_upper[iq] - margin
         self._vmax = robot.velocity_limit[iv] if velocity else np.full(iv.size, np.inf)
         self._nv = robot.nv
         if acceleration is None:
@@ -77,9 +83,8 @@ class JointLimitsTask(Task):
         self._v_prev = np.array(v, dtype=float)
 
     def error(self, state: RobotState) -> np.ndarray:
-        """Distance outside the position range per joint (0 when inside)."""
-        q = state.q[self._iq]
-        return np.maximum(self._lo - q, 0.0) - np.maximum(q - self._hi, 0.0)
+        """Positions of the one-dof joints (rad or m): the quantity the rows bound."""
+        return state.q[self._iq].copy()
 
     def jacobian(self, state: RobotState) -> np.ndarray:
         """Selection rows of the one-dof joints' velocities."""
@@ -117,6 +122,7 @@ class JointLimitsTask(Task):
         return TaskRows(C=self.jacobian(state), lower=lower, upper=upper)
 
     def error_norm(self, state: RobotState) -> float:
-        """Largest distance outside the range (0 inside)."""
-        e = self.error(state)
-        return float(np.abs(e).max()) if e.size else 0.0
+        """Largest distance of a joint outside its range (0 when all are inside)."""
+        q = state.q[self._iq]
+        outside = np.maximum(self._lo - q, 0.0) + np.maximum(q - self._hi, 0.0)
+        return float(outside.max()) if outside.size else 0.0

@@ -6,10 +6,11 @@ the closest points and normal that coal computes (see
 :meth:`hqp.robots.RobotState.distances`).
 
 - Backend ``"hqp"``: an inequality velocity damper per pair (Faverjon &
-  Tournassoud), ``J_d q̇ ≥ −ξ (d − d_safe) / (d_influence − d_safe)``: the
+  Tournassoud), ``J_d q̇ ≥ −ξ (d − d_s) / (d_influence − d_s)``: the
   distance may shrink no faster than in proportion to the margin left, so
-  it never falls below ``d_safe`` (in continuous time; at a step ``dt``
-  when ``ξ dt < d_influence − d_safe``).
+  it never falls below ``d_s`` (in continuous time; at a step ``dt`` when
+  ``ξ dt < d_influence − d_s``). ``d_s`` is ``d_safe`` plus a 2 mm buffer
+  for the second-order drift the linear rows cannot see.
 - Projector backends: the lecture's escape velocity, an equality row
   ``J_d q̇ = ẋ_do`` with ``ẋ_do = ξ (d_influence − d)/(d_influence − d_safe)``
   (m/s), zero at the edge of the influence zone and ``ξ`` at ``d_safe``;
@@ -69,10 +70,17 @@ class _CollisionTask(Task):
 
     kind = "constraint"
 
+    #: The damper aims this far above ``d_safe`` (m). The rows bound the
+    #: distance's first-order rate; a link sliding along an obstacle also
+    #: drifts by a second-order term (~1e-5 m a tick at 100 Hz and 0.5 m/s),
+    #: which this buffer absorbs so that ``d ≥ d_safe`` holds at every tick.
+    BUFFER = 2e-3
+
     def __init__(self, *, d_safe: float, d_influence: float, gain: float, name: str) -> None:
         super().__init__(name=name, gain=gain)
         self.d_safe, self.d_influence = _check_distances(d_safe, d_influence, f"task {name!r}")
         self._cache: tuple[RobotState | None, list[DistancePair]] = (None, [])
+        self.buffer = min(self.BUFFER, 0.5 * (self.d_influence - self.d_safe))
 
     def set_distances(self, *, d_safe: float, d_influence: float) -> None:
         """Change ``d_safe`` and ``d_influence`` (validated first)."""
@@ -114,9 +122,10 @@ class _CollisionTask(Task):
         return self.gain * np.clip((self.d_influence - d) / span, 0.0, None)
 
     def rows(self, state: RobotState, *, dt: float) -> TaskRows:
-        """Velocity dampers ``J_d q̇ ≥ −ξ (d − d_safe)/(d_influence − d_safe)``."""
+        """Dampers ``J_d q̇ ≥ −ξ (d − d_s)/(d_influence − d_s)``, ``d_s = d_safe + buffer``."""
         J, d = self._rows(self.pairs(state), state.model.nv)
-        lower = -self.gain * (d - self.d_safe) / (self.d_influence - self.d_safe)
+        d_s = self.d_safe + self.buffer
+        lower = -self.gain * (d - d_s) / (self.d_influence - d_s)
         return TaskRows(C=J, lower=lower, upper=np.full(d.size, np.inf))
 
     def projector_rows(self, state: RobotState, *, dt: float) -> TaskRows:
@@ -180,6 +189,11 @@ class ObstacleAvoidanceTask(_CollisionTask):
         super().__init__(d_safe=d_safe, d_influence=d_influence, gain=gain, name=name)
         self.set_obstacles(obstacles)
         self.bodies = None if bodies is None else tuple(bodies)
+
+    def validate(self, robot) -> None:
+        """Watched body names must be collision geometries of the robot."""
+        for body in self.bodies or ():
+            robot.geometry_id(body)
 
     def set_obstacles(self, obstacles: Sequence[Obstacle]) -> None:
         """Replace the obstacles (each must be an :class:`hqp.robots.Obstacle`)."""

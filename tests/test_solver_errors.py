@@ -101,11 +101,12 @@ def test_a_supported_but_uninstalled_solver_is_refused_as_not_installed():
     [
         (
             "hqp",
-            {"damping": 0.1},
-            r"backend 'hqp' does not take \['damping'\]; it takes \['solver'\]",
+            {"alpha": 0.5},
+            r"backend 'hqp' does not take \['alpha'\]; it takes \['damping', 'solver'\]",
         ),
         ("augmented", {"solver": "proxqp"}, r"backend 'augmented' does not take \['solver'\]"),
         ("successive", {"alpha": 1.5}, r"alpha must be in \[0, 1\], got 1.5"),
+        ("hqp", {"damping": -0.1}, r"damping must be a finite number ≥ 0, got -0.1"),
         ("dls_extended", {"damping": -1.0}, r"damping must be a finite number ≥ 0, got -1.0"),
         ("dls_extended", {"damping": float("nan")}, r"damping must be a finite number"),
         (

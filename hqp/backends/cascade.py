@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hqp.level import Level, row_violation
-from hqp.linalg import ATOL, nullspace_basis, pinv
+from hqp.linalg import ATOL, damped_pinv, nullspace_basis
 from hqp.qp import solve_qp
 
 #: Inequality rows violated by more than this at a level's optimum are held as
@@ -173,12 +173,22 @@ class CascadeResult:
     minimum_norm: bool = True
 
 
-def solve_cascade(levels: tuple[Level, ...], *, solver: str) -> CascadeResult:
+def solve_cascade(
+    levels: tuple[Level, ...], *, solver: str, damping: float = 0.0
+) -> CascadeResult:
     """Solve the hierarchy lexicographically.
 
     Args:
         levels: Validated levels of equal width ``n``, highest priority first.
         solver: Installed qpsolvers solver name.
+        damping: λ ≥ 0. With λ > 0 each level minimises
+            ``||A x − b||² + ||v||² + λ² ||Δx||²`` over its step ``Δx = Z z``
+            (damped least squares inside the freedom left, as in the lecture's
+            DLS): near an algorithmic singularity, where a level's rows are
+            almost spanned by the rows above, it gives up a little of that
+            level instead of answering with a huge step. Every level still
+            holds what it reached, so priorities stay strict; λ = 0 (default)
+            is the exact lexicographic optimum.
     """
     n = levels[0].n
     x = np.zeros(n)
@@ -202,13 +212,13 @@ def solve_cascade(levels: tuple[Level, ...], *, solver: str) -> CascadeResult:
         # (this level's with zero slack, and those held from above) it is the
         # QP's optimum too, since it minimises a lower bound of the objective.
         # In a control loop this is the common case (limits not active).
-        z = pinv(M) @ rhs
+        z = damped_pinv(M, damping) @ rhs
         if _keeps_inequalities(level, inherited, x + Z @ z):
             result.methods.append("svd")
             result.solvers.append(None)
         else:
             result.methods.append("qp")
-            z, used = _level_qp(level, x, Z, M, rhs, inherited, solver=solver)
+            z, used = _level_qp(level, x, Z, M, rhs, inherited, solver=solver, damping=damping)
             result.solvers.append(used)
             if z is None:
                 # Keep the higher levels' solution and hold nothing for this
@@ -262,13 +272,14 @@ def _level_qp(
     inherited: _Inherited,
     *,
     solver: str,
+    damping: float,
 ) -> tuple[np.ndarray | None, str | None]:
     """Solve one level's QP in ``y = (z, v)``; return ``z`` and the solver used."""
     r = Z.shape[1]
     p = level.n_ineq
-    # Objective ½||M z − rhs||² + ½||v||².
+    # Objective ½||M z − rhs||² + ½||v||² (+ ½λ²||z||² when damped).
     P = np.zeros((r + p, r + p))
-    P[:r, :r] = M.T @ M
+    P[:r, :r] = M.T @ M + damping**2 * np.eye(r)
     P[r:, r:] = np.eye(p)
     q = np.concatenate([-(M.T @ rhs), np.zeros(p)])
 

@@ -1,0 +1,136 @@
+"""Every task's Jacobian against finite differences of its own error (planar, panda, humanoid)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from _robot_fixtures import interior_configuration, numeric_jacobian, robot
+
+from hqp import robots
+from hqp import tasks as T
+
+ROBOTS = ["planar", "panda", "humanoid"]
+
+
+def _target(r, rng):
+    """A reachable target pose: forward kinematics of another random configuration."""
+    q = interior_configuration(r, rng)
+    return r.state(q).placement(r.ee_frame)
+
+
+def _tasks(r, rng):
+    """One instance of every task with an error Jacobian, for robot ``r``."""
+    com0 = r.state(r.q0).com.copy()  # read now: the next robot.state() makes the state stale
+    out = [
+        T.FrameTask(r.ee_frame, _target(r, rng), mode="position"),
+        T.FrameTask(r.ee_frame, _target(r, rng), mode="orientation"),
+        T.FrameTask(r.ee_frame, _target(r, rng), mode="pose"),
+        T.FrameTask(r.ee_frame, _target(r, rng), mode="pose", mask=np.array([1, 0, 1, 0, 1, 1], bool)),
+        T.ComTask(com0 + 0.05, axes="xyz"),
+        T.ComTask(com0, axes="xy", name="com xy"),
+        T.PostureTask(r, r.q0),
+        T.JointRangeTask(r),
+        T.JointLimitsTask(r),
+    ]
+    other = r.frames[len(r.frames) // 2]
+    out.append(T.RelativeFrameTask(r.ee_frame, other, pin.SE3.Random(), name="relative pose"))
+    out.append(
+        T.RelativeFrameTask(r.ee_frame, other, np.zeros(3), mode="position", name="relative pos")
+    )
+    square = np.array([[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]])
+    out.append(T.SupportPolygonTask(square + com0[:2]))
+    return out
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_every_task_jacobian_matches_finite_differences_of_its_error(name):
+    r = robot(name)
+    rng = np.random.default_rng(100)
+    for task in _tasks(r, rng):
+        for _ in range(3):
+            q = interior_configuration(r, rng)
+            J = task.jacobian(r.state(q))
+            J_fd = numeric_jacobian(r, task.error, q)
+            np.testing.assert_allclose(J, J_fd, atol=1e-6, err_msg=f"{name}: {task.name}")
+
+
+@pytest.mark.parametrize("name", ["panda", "humanoid"])
+def test_obstacle_rows_match_finite_differences_of_the_distances(name):
+    r = robot(name)
+    rng = np.random.default_rng(101)
+    checked = 0
+    for _ in range(6):
+        q = interior_configuration(r, rng)
+        state = r.state(q)
+        # Put spheres 5-15 cm from bodies of this configuration.
+        spheres = []
+        for body in r.geometry_names[:: max(1, len(r.geometry_names) // 3)][:3]:
+            centre = state.geometry_placement(body).translation + rng.normal(size=3) * 0.02
+            spheres.append(robots.Sphere(0.05, position=centre + [0.0, 0.0, 0.18], name=body))
+        task = T.ObstacleAvoidanceTask(spheres, d_safe=0.02, d_influence=0.6)
+        e = task.error(r.state(q))
+        if e.size == 0:
+            continue
+        J = task.jacobian(r.state(q))
+        J_fd = numeric_jacobian(r, task.error, q)
+        assert J_fd.shape == J.shape  # the same pairs at the perturbed configurations
+        np.testing.assert_allclose(J, J_fd, atol=1e-6)
+        checked += 1
+    assert checked >= 3
+
+
+def test_self_collision_rows_match_finite_differences_on_the_dual_panda():
+    r = robot("dual_panda", spacing=0.6)
+    rng = np.random.default_rng(102)
+    task = T.SelfCollisionTask(d_safe=0.02, d_influence=0.4)
+    checked = 0
+    for _ in range(8):
+        q = interior_configuration(r, rng)
+        if task.error(r.state(q)).size == 0:
+            continue
+        J_fd = numeric_jacobian(r, task.error, q)
+        J = task.jacobian(r.state(q))
+        if J_fd.shape != J.shape:
+            continue  # a pair crossed d_influence within the 1e-6 step; vanishingly rare
+        np.testing.assert_allclose(J, J_fd, atol=1e-5)
+        checked += 1
+    assert checked >= 3
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_joint_range_gradient_is_the_gradient_of_its_index(name):
+    r = robot(name)
+    task = T.JointRangeTask(r)
+    q = interior_configuration(r, np.random.default_rng(103))
+    g_fd = numeric_jacobian(r, lambda s: np.array([task.index(s)]), q)[0]
+    np.testing.assert_allclose(task.gradient(r.state(q)), g_fd, atol=1e-8)
+
+
+def test_joint_range_index_is_zero_exactly_in_the_middle_of_the_range():
+    r = robot("panda")
+    task = T.JointRangeTask(r)
+    mid = 0.5 * (r.position_lower + r.position_upper)
+    assert task.index(r.state(mid)) == 0.0
+    np.testing.assert_array_equal(task.gradient(r.state(mid)), 0.0)
+
+
+def test_manipulability_of_a_two_link_arm_is_l1_l2_sin_q2_with_its_gradient():
+    r = robots.load("planar", n=2, link_length=0.5)
+    task = T.ManipulabilityTask(r, "ee", axes=(0, 1))
+    for q2 in (0.3, 0.9, 2.0):
+        state = r.state(np.array([0.4, q2]))
+        assert task.index(state) == pytest.approx(0.25 * abs(np.sin(q2)), rel=1e-12)
+        np.testing.assert_allclose(
+            task.gradient(state), [0.0, 0.25 * np.cos(q2) * np.sign(np.sin(q2))], atol=1e-8
+        )
+
+
+def test_manipulability_gradient_on_the_panda_matches_a_coarser_difference():
+    r = robot("panda")
+    task = T.ManipulabilityTask(r, r.ee_frame)
+    q = interior_configuration(r, np.random.default_rng(104))
+    g = task.gradient(r.state(q))
+    g_fd = numeric_jacobian(r, lambda s: np.array([task.index(s)]), q, h=1e-4)[0]
+    np.testing.assert_allclose(g, g_fd, atol=1e-6)
+    assert np.linalg.norm(g) > 1e-3
