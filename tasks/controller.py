@@ -283,7 +283,8 @@ class Controller:
         The primary task is the highest level holding a goal task; the
         collision tasks' terms are merged; the levels below the primary one
         (posture, ...) are added in the null space of both by the augmented
-        recursion; joint limits, if in the stack, clamp the result.
+        recursion; joint limits, if in the stack, scale the result down
+        uniformly (the formulas themselves know no bounds).
         """
         nv = self.robot.nv
         collision = [t for level in order for t in level if isinstance(t, _CollisionTask)]
@@ -316,10 +317,31 @@ class Controller:
             v = v + pinv(level.A @ N_A) @ (level.b - level.A @ v)
             J_A = np.vstack([J_A, level.A])
         for t in limits:
-            lower, upper = t.bounds(state, dt=self.dt)
-            sel = t.jacobian(state).argmax(axis=1)
-            v[sel] = np.clip(v[sel], lower, upper)
+            v = _scale_into(v, t, state, self.dt)
         return v
+
+
+def _scale_into(v: np.ndarray, limits: JointLimitsTask, state: RobotState, dt: float):
+    """Scale ``v`` down uniformly until it meets the limit rows (keeps its direction).
+
+    Scaling, unlike clipping each joint, keeps ``J v`` parallel to the task
+    velocity the formula asked for. Where 0 itself breaks a bound (a joint
+    outside its range), that joint is then clipped.
+    """
+    lower, upper = limits.bounds(state, dt=dt)
+    sel = limits.jacobian(state).argmax(axis=1)
+    vs = v[sel]
+    scale = 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        over = (vs > upper) & (upper >= 0)
+        under = (vs < lower) & (lower <= 0)
+        if over.any():
+            scale = min(scale, float(np.min(upper[over] / vs[over])))
+        if under.any():
+            scale = min(scale, float(np.min(lower[under] / vs[under])))
+    v = v * max(scale, 0.0)
+    v[sel] = np.clip(v[sel], lower, upper)
+    return v
 
 
 def _merge_terms(terms: Sequence[ObstacleTerms], nv: int) -> ObstacleTerms:

@@ -27,7 +27,12 @@ def as_se3(value: Any, what: str) -> pin.SE3:
     if isinstance(value, pin.SE3):
         R, p = np.array(value.rotation), np.array(value.translation)
     else:
-        a = np.asarray(value, dtype=float)
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidTargetError(
+                f"{what} must be a pinocchio.SE3, a (4, 4) matrix or a position (3,), got {value!r}"
+            ) from None
         if a.shape == (3,):
             R, p = np.eye(3), a
         elif a.shape == (4, 4):

@@ -26,7 +26,9 @@ def _tasks(r, rng):
         T.FrameTask(r.ee_frame, _target(r, rng), mode="position"),
         T.FrameTask(r.ee_frame, _target(r, rng), mode="orientation"),
         T.FrameTask(r.ee_frame, _target(r, rng), mode="pose"),
-        T.FrameTask(r.ee_frame, _target(r, rng), mode="pose", mask=np.array([1, 0, 1, 0, 1, 1], bool)),
+        T.FrameTask(
+            r.ee_frame, _target(r, rng), mode="pose", mask=np.array([1, 0, 1, 0, 1, 1], bool)
+        ),
         T.ComTask(com0 + 0.05, axes="xyz"),
         T.ComTask(com0, axes="xy", name="com xy"),
         T.PostureTask(r, r.q0),
@@ -67,7 +69,7 @@ def test_obstacle_rows_match_finite_differences_of_the_distances(name):
         spheres = []
         for body in r.geometry_names[:: max(1, len(r.geometry_names) // 3)][:3]:
             centre = state.geometry_placement(body).translation + rng.normal(size=3) * 0.02
-            spheres.append(robots.Sphere(0.05, position=centre + [0.0, 0.0, 0.18], name=body))
+            spheres.append(robots.Sphere(0.05, position=centre + np.array([0.0, 0.0, 0.18]), name=body))
         task = T.ObstacleAvoidanceTask(spheres, d_safe=0.02, d_influence=0.6)
         e = task.error(r.state(q))
         if e.size == 0:

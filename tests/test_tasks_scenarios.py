@@ -1,0 +1,335 @@
+"""The lecture's scenarios, closed loop: priority swaps, obstacle strategies, CoM, IK."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from _robot_fixtures import robot
+
+import hqp
+from hqp import robots
+from hqp import tasks as T
+
+XY = np.array([True, True, False])
+
+
+def _central_configuration(r, rng, fraction=0.6):
+    """A random configuration in the central ``fraction`` of every joint's range."""
+    lo, hi = r.position_lower, r.position_upper
+    return 0.5 * (lo + hi) + fraction * (rng.random(r.nq) - 0.5) * (hi - lo)
+
+
+def test_the_panda_reaches_20_random_reachable_poses_with_the_limits_held_at_every_tick():
+    # Targets: forward kinematics of random configurations in the central 60 % of the
+    # ranges. (Nearer the limits a local controller can stall against them; IK then
+    # says "unreachable", see the IK tests.)
+    r = robot("panda")
+    rng = np.random.default_rng(11)
+    ticks = []
+    for _ in range(20):
+        target = r.state(_central_configuration(r, rng)).placement(r.ee_frame)
+        ee = T.FrameTask(r.ee_frame, target, gain=5.0, name="ee")
+        stack = T.Stack([T.JointLimitsTask(r), ee, T.PostureTask(r, r.q0, gain=0.1)])
+        ctrl = T.Controller(r, stack, dt=0.01)
+        q = r.q0
+        for k in range(1500):
+            q = ctrl.step(q).q
+            assert r.within_limits(q), f"limits violated at tick {k}"
+            T_ee = r.state(q).placement(r.ee_frame)
+            position_error = np.linalg.norm(T_ee.translation - target.translation)
+            rotation_error = np.linalg.norm(pin.log3(target.rotation.T @ T_ee.rotation))
+            if position_error < 1e-4 and rotation_error < 1e-3:
+                break
+        assert position_error < 1e-4 and rotation_error < 1e-3
+        ticks.append(k)
+    assert max(ticks) < 1000
+
+
+def _planar_swap(order, *, backend="hqp", steps=300, **options):
+    """The 4-link planar arm; the tracked target's path runs through an obstacle."""
+    r = robots.load("planar", n=4, link_length=0.5)
+    ball = robots.Sphere(0.1, position=[1.2, 0.0, 0.0], name="ball")
+    track = T.FrameTask("ee", [1.2, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking")
+    avoid = T.ObstacleAvoidanceTask(
+        [ball], d_safe=0.05, d_influence=0.25, gain=0.5, name="obstacle"
+    )
+    by_name = {"tracking": track, "obstacle": avoid}
+    stack = T.Stack(
+        [T.JointLimitsTask(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
+    )
+    ctrl = T.Controller(r, stack, dt=0.01, backend=backend, **options)
+    q = r.q0
+    for _ in range(200):  # settle on the start of the path
+        q = ctrl.step(q).q
+    speed = np.array([0.0, -1.6 / (steps * 0.01), 0.0])
+    distances, errors, jumps = [], [], []
+    v_prev = ctrl.velocity
+    for k in range(steps):
+        track.set_target([1.2, 0.8 - 1.6 * k / steps, 0.0], velocity=speed)
+        step = ctrl.step(q)
+        q = step.q
+        distances.append(step.min_distance)
+        errors.append(step.errors["tracking"])
+        jumps.append(np.linalg.norm(step.v - v_prev))
+        v_prev = step.v
+    return np.array(distances), np.array(errors), np.array(jumps)
+
+
+def test_planar_obstacle_over_tracking_keeps_the_safety_distance_and_gives_up_tracking():
+    d, err, _ = _planar_swap(["obstacle", "tracking"])
+    assert d.min() >= 0.05  # d_safe, at every tick
+    assert err.max() > 0.3  # the target runs through the ball: tracking must give way
+
+
+def test_planar_tracking_over_obstacle_tracks_exactly_and_lets_the_distance_fall():
+    d, err, _ = _planar_swap(["tracking", "obstacle"])
+    assert err.max() < 2e-3  # feed-forward + strict priority: the target is followed
+    assert d.min() < 0.0  # ... straight through the ball
+
+
+def _panda_swap(order, steps=250):
+    """The Panda's hand follows a line that runs through a ball; orientation is free."""
+    r = robot("panda")
+    start = r.state(r.q0).position(r.ee_frame)
+    ball_centre = start + np.array([0.0, 0.25, 0.0])
+    ball = robots.Sphere(0.06, position=ball_centre, name="ball")
+    track = T.FrameTask(r.ee_frame, start, mode="position", gain=5.0, name="tracking")
+    avoid = T.ObstacleAvoidanceTask([ball], d_safe=0.03, d_influence=0.2, gain=0.3, name="obstacle")
+    by_name = {"tracking": track, "obstacle": avoid}
+    stack = T.Stack(
+        [T.JointLimitsTask(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.2)]
+    )
+    ctrl = T.Controller(r, stack, dt=0.01)
+    q = r.q0
+    velocity = np.array([0.0, 0.5 / (steps * 0.01), 0.0])
+    distances, errors = [], []
+    for k in range(steps):
+        track.set_target(start + k / steps * np.array([0.0, 0.5, 0.0]), velocity=velocity)
+        step = ctrl.step(q)
+        q = step.q
+        assert r.within_limits(q)
+        distances.append(step.min_distance)
+        errors.append(step.errors["tracking"])
+    return np.array(distances), np.array(errors)
+
+
+def test_panda_obstacle_over_tracking_keeps_the_safety_distance_at_every_tick():
+    d, err = _panda_swap(["obstacle", "tracking"])
+    assert d.min() >= 0.03
+    assert err.max() > 0.05
+
+
+def test_panda_tracking_over_obstacle_tracks_and_runs_into_the_ball():
+    d, err = _panda_swap(["tracking", "obstacle"])
+    assert err.max() < 2e-3
+    assert d.min() < 0.0
+
+
+def _one_dor_scene():
+    """Panda, 6-D pose task (1 degree of redundancy left), a ball by the elbow.
+
+    The ball sits along the direction the elbow moves under the self-motion,
+    so the one DOR can move the elbow away from it (``J_do N ≠ 0``).
+    """
+    r = robot("panda")
+    q = r.q0.copy()
+    state = r.state(q)
+    target = state.placement(r.ee_frame)
+    target.translation += np.array([0.02, -0.01, 0.01])
+    ee = T.FrameTask(r.ee_frame, target, gain=5.0)
+    rows = ee.rows(state, dt=0.01)
+    self_motion = hqp.nullspace_basis(rows.A)[:, 0]
+    elbow = state.geometry_placement("panda_link4_0").translation
+    J_elbow = state.point_jacobian("panda_link4", elbow)
+    direction = J_elbow @ self_motion
+    centre = elbow + 0.16 * direction / np.linalg.norm(direction)
+    ball = robots.Sphere(0.05, position=centre, name="ball")
+    # One critical point (the elbow's capsule), as in the lecture's figures.
+    avoid = T.ObstacleAvoidanceTask(
+        [ball], d_safe=0.02, d_influence=0.3, gain=0.3, bodies=["panda_link4_0"]
+    )
+    terms = avoid.terms(r.state(q))
+    assert terms.J_do.shape[0] == 1
+    return rows.A, rows.b, terms
+
+
+@pytest.mark.parametrize("formula", ["exact", "redefined", "approximate"])
+def test_the_three_velocity_strategies_leave_the_end_effector_motion_untouched(formula):
+    J, xd, t = _one_dor_scene()
+    v = hqp.obstacle_velocity(formula, J, xd, J_o=t.J_o, xd_o=t.xd_o, J_do=t.J_do, xd_do=t.xd_do)
+    np.testing.assert_allclose(J @ v, xd, atol=1e-9)  # J N = 0 in every one of them
+
+
+def test_with_one_degree_of_redundancy_only_the_redefined_space_meets_the_escape_velocity():
+    J, xd, t = _one_dor_scene()
+    kw = {"J_o": t.J_o, "xd_o": t.xd_o, "J_do": t.J_do, "xd_do": t.xd_do}
+    v_red = hqp.obstacle_velocity("redefined", J, xd, **kw)
+    v_exact = hqp.obstacle_velocity("exact", J, xd, **kw)
+    v_approx = hqp.obstacle_velocity("approximate", J, xd, **kw)
+    # One critical point needs exactly the one DOR the pose task leaves.
+    np.testing.assert_allclose(t.J_do @ v_red, t.xd_do, atol=1e-9)
+    # The common approach asks for a 3-D escape velocity: 3 DOR it does not have.
+    assert np.linalg.norm(t.J_o @ v_exact - t.xd_o) > 1e-3
+    # The approximate one projects J_do⁺ẋ_do, computed ignoring the primary task.
+    red_gap = np.linalg.norm(t.J_do @ v_red - t.xd_do)
+    approx_gap = np.linalg.norm(t.J_do @ v_approx - t.xd_do)
+    assert approx_gap > red_gap + 1e-3
+
+
+def test_the_task_priority_transition_disturbs_tracking_near_the_obstacle_and_not_far():
+    J, xd, t = _one_dor_scene()
+    kw = {"J_o": t.J_o, "xd_o": t.xd_o, "J_do": t.J_do, "xd_do": t.xd_do}
+    near = hqp.obstacle_velocity("transition", J, xd, lambda_=1.0, **kw)
+    far = hqp.obstacle_velocity("transition", J, xd, lambda_=0.0, **kw)
+    np.testing.assert_allclose(t.J_do @ near, t.xd_do, atol=1e-9)  # obstacle task first
+    assert np.linalg.norm(J @ near - xd) > 1e-3  # ... at the expense of tracking
+    np.testing.assert_allclose(far, hqp.pinv(t.J_do) @ t.xd_do + hqp.pinv(J) @ xd, atol=1e-12)
+
+
+def _planar_behind(order, *, backend="hqp", steps=300, **options):
+    """Planar arm; the target's path is clear, but the links pass a ball on the way."""
+    r = robots.load("planar", n=4, link_length=0.5)
+    ball = robots.Sphere(0.1, position=[0.7, 0.1, 0.0], name="ball")
+    track = T.FrameTask("ee", [1.4, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking")
+    avoid = T.ObstacleAvoidanceTask(
+        [ball], d_safe=0.05, d_influence=0.25, gain=0.5, name="obstacle"
+    )
+    by_name = {"tracking": track, "obstacle": avoid}
+    stack = T.Stack(
+        [T.JointLimitsTask(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
+    )
+    ctrl = T.Controller(r, stack, dt=0.01, backend=backend, **options)
+    q = r.q0
+    for _ in range(200):
+        q = ctrl.step(q).q
+    speed = np.array([0.0, -1.6 / (steps * 0.01), 0.0])
+    distances, errors = [], []
+    for k in range(steps):
+        track.set_target([1.4, 0.8 - 1.6 * k / steps, 0.0], velocity=speed)
+        step = ctrl.step(q)
+        q = step.q
+        distances.append(r.state(q).distances([ball])[0].distance)
+        errors.append(step.errors["tracking"])
+    return np.array(distances), np.array(errors)
+
+
+def test_without_avoidance_the_links_pass_too_close_to_the_ball():
+    d, err = _planar_behind(["tracking"])
+    assert err.max() < 2e-3
+    assert d.min() < 0.05
+
+
+def test_with_enough_redundancy_tracking_over_obstacle_both_tracks_and_avoids():
+    # The lecture: "without changing the motion of the end-effector, the
+    # reconfiguration into a collision-free configuration can be done only if the
+    # manipulator has redundant DOF" — here it has two.
+    d, err = _planar_behind(["tracking", "obstacle"])
+    assert err.max() < 2e-3
+    assert d.min() >= 0.05
+
+
+@pytest.mark.parametrize("formula", hqp.OBSTACLE_FORMULAS)
+def test_every_obstacle_strategy_runs_closed_loop_and_reports_finite_figures(formula):
+    d, err = _planar_behind(["tracking", "obstacle"], backend="augmented", obstacle_formula=formula)
+    assert np.all(np.isfinite(d)) and np.all(np.isfinite(err))
+    if formula == "transition":
+        assert d.min() > 0.05  # the obstacle task comes first whenever it is close
+
+
+def test_a_priority_switch_is_blended_so_the_joint_velocity_does_not_jump():
+    # Obstacle over tracking blocks the arm short of the target; half-way, tracking
+    # is raised above the obstacle, and the arm heads for the target at once.
+    r = robots.load("planar", n=4, link_length=0.5)
+
+    def largest_jump_after_the_switch(blend_time, steps=300, switch=150):
+        ball = robots.Sphere(0.1, position=[1.2, 0.0, 0.0], name="ball")
+        track = T.FrameTask(
+            "ee", [1.2, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking"
+        )
+        avoid = T.ObstacleAvoidanceTask([ball], d_safe=0.05, d_influence=0.25, name="obstacle")
+        stack = T.Stack([T.JointLimitsTask(r), avoid, track, T.PostureTask(r, r.q0)])
+        ctrl = T.Controller(r, stack, dt=0.01, blend_time=blend_time)
+        q = r.q0
+        for _ in range(200):
+            q = ctrl.step(q).q
+        v_prev, jumps = ctrl.velocity, []
+        for k in range(steps):
+            if k == switch:
+                stack.reorder([["joint limits"], ["tracking"], ["obstacle"], ["posture"]])
+            track.set_target(
+                [1.2, 0.8 - 1.6 * k / steps, 0.0], velocity=[0.0, -1.6 / (steps * 0.01), 0.0]
+            )
+            step = ctrl.step(q)
+            q = step.q
+            jumps.append(np.linalg.norm(step.v - v_prev))
+            v_prev = step.v
+        return max(jumps[switch : switch + 60])
+
+    hard = largest_jump_after_the_switch(0.0)
+    blended = largest_jump_after_the_switch(0.3)
+    assert hard > 4.0  # rad/s from one tick to the next
+    assert blended < 0.5 * hard
+    assert blended < 2.0
+
+
+def test_the_humanoid_keeps_its_com_over_the_feet_while_a_hand_reaches_too_far():
+    r = robot("humanoid")
+    state = r.state(r.q0)
+    feet = [T.FrameTask(f, state.placement(f), gain=5.0, name=f) for f in r.foot_frames]
+    support = T.SupportPolygonTask.from_state(state, margin=0.03, gain=10.0)
+    polygon = support.vertices.copy()
+    hand = r.hand_frames[0]
+    reach = state.position(hand) + np.array([0.9, 0.0, -0.2])  # far outside balance
+    hand_task = T.FrameTask(hand, reach, mode="position", gain=2.0, name="hand")
+    stack = T.Stack(
+        [T.JointLimitsTask(r), feet, support, hand_task, T.PostureTask(r, r.q0, gain=1.0)]
+    )
+    ctrl = T.Controller(r, stack, dt=0.01)
+    q = r.q0
+    start_error = np.linalg.norm(state.position(hand) - reach)
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    offsets = np.einsum("ij,ij->i", normals, polygon)
+    for _ in range(300):
+        step = ctrl.step(q)
+        q = step.q
+        com = r.state(q).com
+        assert np.all(normals @ com[:2] <= offsets + 1e-9)  # inside the polygon every tick
+        assert max(step.errors[f] for f in r.foot_frames) < 5e-3  # feet held (m, rad)
+    final = step.errors["hand"]
+    assert final < start_error - 0.1  # the hand went a good way towards the target
+    assert final > 0.2  # but balance stopped it short
+    assert support.error(r.state(q)).max() > -0.01  # the CoM sits at the margin
+
+
+def test_ik_converges_and_keeps_the_limits_at_every_iterate():
+    r = robot("panda")
+    rng = np.random.default_rng(12)
+    target = r.state(_central_configuration(r, rng)).placement(r.ee_frame)
+    stack = T.Stack([T.FrameTask(r.ee_frame, target, name="ee"), T.PostureTask(r, r.q0, gain=0.1)])
+    path = []
+    result = T.solve_ik(r, stack, r.q0, on_iterate=lambda k, q: path.append(q))
+    assert result.converged and result.reason == "converged"
+    assert result.limits_added
+    assert result.errors["ee"] < 1e-6
+    assert len(path) == result.iterations
+    assert all(r.within_limits(q) for q in path)
+
+
+def test_ik_reports_an_unreachable_target_as_best_effort():
+    r = robot("panda")
+    far = r.state(r.q0).position(r.ee_frame) + np.array([2.0, 0.0, 0.0])
+    stack = T.Stack([T.FrameTask(r.ee_frame, far, mode="position", name="ee")])
+    result = T.solve_ik(r, stack, r.q0, max_iterations=300)
+    assert result.reason == "unreachable" and not result.converged
+    assert 1.0 < result.errors["ee"] < 2.0  # stretched towards it as far as it goes
+    assert r.within_limits(result.q)
+
+
+def test_ik_stops_at_the_iteration_limit_when_told():
+    r = robot("panda")
+    target = r.state(_central_configuration(r, np.random.default_rng(13))).placement(r.ee_frame)
+    result = T.solve_ik(r, T.Stack([T.FrameTask(r.ee_frame, target)]), r.q0, max_iterations=2)
+    assert result.reason == "iteration_limit" and result.iterations == 2
