@@ -69,7 +69,8 @@ def test_obstacle_rows_match_finite_differences_of_the_distances(name):
         spheres = []
         for body in r.geometry_names[:: max(1, len(r.geometry_names) // 3)][:3]:
             centre = state.geometry_placement(body).translation + rng.normal(size=3) * 0.02
-            spheres.append(robots.Sphere(0.05, position=centre + np.array([0.0, 0.0, 0.18]), name=body))
+            above = centre + np.array([0.0, 0.0, 0.18])
+            spheres.append(robots.Sphere(0.05, position=above, name=body))
         task = T.ObstacleAvoidanceTask(spheres, d_safe=0.02, d_influence=0.6)
         e = task.error(r.state(q))
         if e.size == 0:
