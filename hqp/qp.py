@@ -43,7 +43,18 @@ class SolverSpec:
 # Tolerances are tight because a level's optimum becomes an equality
 # constraint of every level below: a loose optimum shifts the whole hierarchy.
 SOLVER_SPECS: dict[str, SolverSpec] = {
-    "proxqp": SolverSpec({"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense"}),
+    # ProxQP stops on primal/dual residuals alone unless told to check the gap;
+    # unchecked, its gap is ~2e-7 on a control tick and the KKT check refuses it.
+    "proxqp": SolverSpec(
+        {
+            "eps_abs": 1e-10,
+            "eps_rel": 0.0,
+            "backend": "dense",
+            "check_duality_gap": True,
+            "eps_duality_gap_abs": 1e-10,
+            "eps_duality_gap_rel": 0.0,
+        }
+    ),
     # Polishing off: OSQP 1.x prints a line on every solve where polishing finds
     # no active set, whatever `verbose` says (osqp/osqp#785), and a polished
     # step can be accepted far outside tolerance (osqp/osqp#790). Tight ADMM

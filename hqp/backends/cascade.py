@@ -43,6 +43,8 @@ from hqp.qp import solve_qp
 VIOLATED_ROW_TOL = 1e-6
 #: Violation accepted when taking the least-squares step as the level's optimum.
 FEASIBILITY_TOL = 1e-12
+#: Held unit rows whose dot product exceeds ``1 − PARALLEL_TOL`` are merged.
+PARALLEL_TOL = 1e-12
 #: Inequality rows with ``upper − lower`` at most this are held as equalities.
 PINNED_WIDTH = 1e-9
 
@@ -89,43 +91,35 @@ class _Inherited:
         self.C = np.zeros((0, n))
         self.lower = np.zeros(0)
         self.upper = np.zeros(0)
-        self._index: dict[bytes, int] = {}
 
     def add(self, C: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         """Hold rows; return the merged rows whose interval closed (to hold as equalities)."""
         norms = np.linalg.norm(C, axis=1)
-        rows, lo_new, hi_new, touched = [], [], [], set()
-        for c, lo, hi, nrm in zip(C, lower, upper, norms, strict=True):
-            if nrm <= ATOL:
-                continue  # a constant row, feasible by construction
-            sign = 1.0 if c[np.flatnonzero(np.abs(c) > ATOL * nrm)[0]] > 0 else -1.0
-            c = sign * c / nrm
-            lo, hi = (lo / nrm, hi / nrm) if sign > 0 else (-hi / nrm, -lo / nrm)
-            key = np.round(c, 9).tobytes()
-            i = self._index.get(key)
-            if i is None:
-                self._index[key] = len(self.lower) + len(rows)
-                rows.append(c)
-                lo_new.append(lo)
-                hi_new.append(hi)
-            elif i < len(self.lower):
-                self.lower[i] = max(self.lower[i], lo)
-                self.upper[i] = min(self.upper[i], hi)
-                touched.add(i)
-            else:
-                j = i - len(self.lower)
-                lo_new[j], hi_new[j] = max(lo_new[j], lo), min(hi_new[j], hi)
-        if rows:
-            self.C = np.vstack([self.C, np.array(rows)])
-            self.lower = np.concatenate([self.lower, lo_new])
-            self.upper = np.concatenate([self.upper, hi_new])
-        closed = self.upper - self.lower <= PINNED_WIDTH
-        if not closed.any():
+        live = norms > ATOL  # a constant row is feasible by construction
+        C, lower, upper, norms = C[live], lower[live], upper[live], norms[live]
+        if C.shape[0] == 0:
             return np.zeros((0, self.C.shape[1]))
-        pinned_rows = self.C[closed]
-        self.C, self.lower, self.upper = self.C[~closed], self.lower[~closed], self.upper[~closed]
-        self._index = {np.round(c, 9).tobytes(): i for i, c in enumerate(self.C)}
-        return pinned_rows
+        leading = np.argmax(np.abs(C) > ATOL * norms[:, None], axis=1)
+        sign = np.sign(C[np.arange(C.shape[0]), leading])
+        C = C * (sign / norms)[:, None]
+        lo = np.where(sign > 0, lower, -upper) / norms
+        hi = np.where(sign > 0, upper, -lower) / norms
+        C = np.vstack([self.C, C])
+        lo = np.concatenate([self.lower, lo])
+        hi = np.concatenate([self.upper, hi])
+        # Unit rows with the same leading sign are parallel iff their dot is 1.
+        same = (C @ C.T) > 1.0 - PARALLEL_TOL
+        rep = np.argmax(same, axis=1)  # first row parallel to each row
+        if np.any(rep != np.arange(C.shape[0])):  # parallel rows: intersect intervals
+            firsts, group = np.unique(rep, return_inverse=True)
+            merged_lo = np.full(firsts.size, -np.inf)
+            merged_hi = np.full(firsts.size, np.inf)
+            np.maximum.at(merged_lo, group, lo)
+            np.minimum.at(merged_hi, group, hi)
+            C, lo, hi = C[firsts], merged_lo, merged_hi
+        closed = hi - lo <= PINNED_WIDTH
+        self.C, self.lower, self.upper = C[~closed], lo[~closed], hi[~closed]
+        return C[closed]
 
     def include(self, x: np.ndarray) -> None:
         """Widen the bounds to contain ``x`` (absorbs the solver's residual error)."""
