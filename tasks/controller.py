@@ -74,6 +74,12 @@ class ControlOptions:
                     "obstacle_formula applies to the projector backends; backend 'hqp' "
                     "treats collision tasks as inequality levels"
                 )
+        for name in ("hqp_damping", "damping"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value >= 0):
+                raise InvalidOptionError(f"{name} must be a finite number ≥ 0, got {value!r}")
+        if self.alpha is not None and not (0.0 <= self.alpha <= 1.0):
+            raise InvalidOptionError(f"alpha must be in [0, 1], got {self.alpha!r}")
         if not (math.isfinite(self.priority_ratio) and self.priority_ratio > 0):
             raise InvalidOptionError(f"priority_ratio must be positive, got {self.priority_ratio}")
         hqp.transition_lambda(1.0, d_m=self.d_m, n=self.n)  # validates d_m and n
@@ -281,18 +287,20 @@ class Controller:
         """The lecture's obstacle strategies: primary task + collision tasks, then the rest.
 
         The primary task is the highest level holding a goal task; the
-        collision tasks' terms are merged; the levels below the primary one
-        (posture, ...) are added in the null space of both by the augmented
-        recursion; joint limits, if in the stack, scale the result down
-        uniformly (the formulas themselves know no bounds).
+        collision tasks' terms are merged; the other non-constraint levels
+        (posture, ...) follow, in stack order, in the null space of both by the
+        augmented recursion; other constraint tasks (support polygon) have no
+        place in the lecture's formulas and are left out; joint limits, if in
+        the stack, scale the result down uniformly (the formulas know no bounds).
         """
         nv = self.robot.nv
         collision = [t for level in order for t in level if isinstance(t, _CollisionTask)]
         limits = [t for level in order for t in level if isinstance(t, JointLimitsTask)]
-        others = [[t for t in level if t.kind != "constraint"] for level in order]
-        others = [level for level in others if level]
-        if not others:
-            raise InvalidOptionError("the lecture's obstacle formulas need a task to track")
+        levels = [[t for t in level if t.kind != "constraint"] for level in order]
+        primary = next((lv for lv in levels if any(t.kind == "goal" for t in lv)), None)
+        if primary is None:
+            raise InvalidOptionError("the lecture's obstacle formulas need a goal task to track")
+        others = [primary, *(lv for lv in levels if lv and lv is not primary)]
         rows = [
             _stack_rows([t.projector_rows(state, dt=self.dt) for t in level], nv, "")
             for level in others

@@ -10,7 +10,7 @@ from typing import Any, Literal
 import numpy as np
 
 from hqp.errors import InvalidOptionError
-from hqp.robots import Robot
+from hqp.robots import InvalidConfigurationError, Robot
 
 from .controller import Controller
 from .limits import JointLimitsTask
@@ -58,7 +58,9 @@ def solve_ik(
     """Iterate the stack from ``q_start`` until its goal tasks converge.
 
     Each iteration is a control tick with ``dt = 1``: with gains of 1 each goal
-    task takes a full Gauss-Newton step ``J Δq = −e``, in priority order. The
+    task takes a Gauss-Newton step ``J Δq = −e``, in priority order (damped by
+    the controller's ``hqp_damping``, 0.05 by default; pass ``hqp_damping=0``
+    for undamped steps). The
     joint limits hold at every iterate: the stack's :class:`JointLimitsTask`
     (or one added on top, without velocity limits, if it has none) bounds the
     step exactly, ``q_min ≤ q + Δq ≤ q_max``.
@@ -142,11 +144,11 @@ def solve_ik(
     )
 
 
-def robot_limits_error(robot: Robot, q: np.ndarray) -> InvalidOptionError:
+def robot_limits_error(robot: Robot, q: np.ndarray) -> InvalidConfigurationError:
     """A clear error naming the joints of ``q`` outside their limits."""
     bad = np.flatnonzero((q < robot.position_lower) | (q > robot.position_upper))
     names = [robot.model.names[int(j)] for j in range(1, robot.model.njoints)]
-    return InvalidOptionError(
+    return InvalidConfigurationError(
         f"q_start is outside the joint limits at configuration indices {bad.tolist()} "
         f"(joints: {names})"
     )

@@ -104,6 +104,13 @@ class JointLimitsTask(Task):
             v = self._v_prev[self._iv]
             others_lo = np.maximum(others_lo, v - self._amax * dt)
             others_hi = np.minimum(others_hi, v + self._amax * dt)
+            # Moving faster than v_max + a_max dt: the velocity limit wins over
+            # the acceleration limit (brake to the nearest allowed velocity).
+            braking = others_lo > others_hi
+            if braking.any():
+                nearest = np.clip(v, -self._vmax, self._vmax)
+                others_lo = np.where(braking, nearest, others_lo)
+                others_hi = np.where(braking, nearest, others_hi)
         lower = np.maximum(lo_pos, others_lo)
         upper = np.minimum(hi_pos, others_hi)
         # Where the position bound conflicts with the velocity/acceleration ones

@@ -85,6 +85,7 @@ class _CollisionTask(Task):
     def set_distances(self, *, d_safe: float, d_influence: float) -> None:
         """Change ``d_safe`` and ``d_influence`` (validated first)."""
         self.d_safe, self.d_influence = _check_distances(d_safe, d_influence, f"task {self.name!r}")
+        self.buffer = min(self.BUFFER, 0.5 * (self.d_influence - self.d_safe))
 
     def pairs(self, state: RobotState) -> list[DistancePair]:
         """Close pairs (distance < ``d_influence``), sorted by (body, other) name.

@@ -51,7 +51,7 @@ class Stack:
     """
 
     def __init__(self, levels: Iterable[Task | Iterable[Task]]) -> None:
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._levels = _check_levels(levels)
         self._version = 0
 
@@ -109,6 +109,10 @@ class Stack:
 
         Every task of the stack must appear exactly once.
         """
+        with self._lock:
+            self._reorder(names)
+
+    def _reorder(self, names: Sequence[Sequence[str]]) -> None:
         by_name = {t.name: t for t in self.tasks}
         flat = [n for level in names for n in level]
         if sorted(flat) != sorted(by_name):
@@ -126,6 +130,10 @@ class Stack:
         """
         if direction not in (-1, 1):
             raise InvalidOptionError(f"direction must be -1 (up) or +1 (down), got {direction!r}")
+        with self._lock:  # read-modify-write: a concurrent change must not be lost
+            self._move(name, direction)
+
+    def _move(self, name: str, direction: int) -> None:
         levels = [list(level) for level in self._levels]
         i = self.level_of(name)
         task = self.task(name)

@@ -143,5 +143,5 @@ def test_ik_refuses_a_start_outside_the_limits_naming_the_joints():
     r = robot("panda")
     q = r.q0.copy()
     q[3] = 0.5  # joint 4's range is [-3.07, -0.07]
-    with pytest.raises(hqp.InvalidOptionError, match=r"indices \[3\]"):
+    with pytest.raises(robots.InvalidConfigurationError, match=r"indices \[3\]"):
         T.solve_ik(r, T.Stack([T.PostureTask(r, r.q0)]), q)
