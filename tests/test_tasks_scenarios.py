@@ -333,3 +333,79 @@ def test_ik_stops_at_the_iteration_limit_when_told():
     target = r.state(_central_configuration(r, np.random.default_rng(13))).placement(r.ee_frame)
     result = T.solve_ik(r, T.Stack([T.FrameTask(r.ee_frame, target)]), r.q0, max_iterations=2)
     assert result.reason == "iteration_limit" and result.iterations == 2
+
+
+def _two_arms(order, steps=300):
+    """dual_panda: the master's (right) hand is driven into the slave's (left) hand."""
+    r = robot("dual_panda", spacing=1.0)
+    state = r.state(r.q0)
+    master, slave = "right_panda_hand_tcp", "left_panda_hand_tcp"
+    p_master, p_slave = state.position(master), state.position(slave)
+    by_name = {
+        "master": T.FrameTask(master, p_master, mode="position", gain=5.0, name="master"),
+        "slave": T.FrameTask(slave, p_slave, mode="position", gain=5.0, name="slave"),
+        "self collision": T.SelfCollisionTask(d_safe=0.05, d_influence=0.2, gain=0.5),
+    }
+    stack = T.Stack(
+        [T.JointLimitsTask(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
+    )
+    ctrl = T.Controller(r, stack, dt=0.01)
+    q = r.q0
+    velocity = np.array([0.0, 0.45 / (steps * 0.01), 0.0])
+    distances, master_errors, slave_errors = [], [], []
+    for k in range(steps):
+        by_name["master"].set_target(p_master + velocity * 0.01 * k, velocity=velocity)
+        step = ctrl.step(q)
+        q = step.q
+        distances.append(step.min_distance)
+        master_errors.append(step.errors["master"])
+        slave_errors.append(step.errors["slave"])
+    return np.array(distances), np.array(master_errors), np.array(slave_errors)
+
+
+def test_self_collision_first_keeps_the_arms_apart_even_at_the_slaves_expense():
+    # The lecture: "the left robot arm has to prevent collision with the right arm
+    # by all means, even if it can not preserve the desired position".
+    d, master, slave = _two_arms(["self collision", "master", "slave"])
+    assert d.min() >= 0.05
+    assert master.max() < 5e-3  # the master still has the redundancy to track
+    assert slave.max() > 0.1  # the slave is pushed off its position
+
+
+def test_self_collision_last_lets_the_arms_collide_while_both_track():
+    d, master, slave = _two_arms(["master", "slave", "self collision"])
+    assert d.min() < 0.0
+    assert max(master.max(), slave.max()) < 5e-3
+
+
+def test_the_slave_tracks_the_master_through_a_relative_frame_task():
+    r = robot("dual_panda", spacing=1.0)
+    state = r.state(r.q0)
+    master, slave = "right_panda_hand_tcp", "left_panda_hand_tcp"
+    p0 = state.position(master)
+    offset = state.placement(master).actInv(state.placement(slave))  # master_T_slave
+    master_task = T.FrameTask(master, p0, mode="position", gain=5.0, name="master")
+    slave_task = T.RelativeFrameTask(slave, master, offset, gain=5.0, name="slave")
+    stack = T.Stack(
+        [
+            T.JointLimitsTask(r),
+            T.SelfCollisionTask(),
+            master_task,
+            slave_task,
+            T.PostureTask(r, r.q0, gain=0.5),
+        ]
+    )
+    ctrl = T.Controller(r, stack, dt=0.01)
+    q = r.q0
+    velocity = np.array([0.0, 0.0, 0.15])
+    for k in range(200):
+        master_task.set_target(p0 + velocity * 0.01 * k, velocity=velocity)
+        step = ctrl.step(q)
+        q = step.q
+        assert step.errors["slave"] < 5e-3
+    final = r.state(q)
+    assert final.position(master)[2] > p0[2] + 0.25  # the master went up 30 cm ...
+    rel = final.placement(master).actInv(final.placement(slave))
+    np.testing.assert_allclose(
+        rel.translation, offset.translation, atol=5e-3
+    )  # ... and so did the slave
