@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from _robot_fixtures import numeric_jacobian
 
 from hqp import robots
 from hqp.errors import InvalidOptionError
@@ -32,14 +33,7 @@ def tilted_humanoid_q(humanoid: robots.Robot, seed: int) -> np.ndarray:
 
 def central_difference(robot: robots.Robot, q: np.ndarray, fn) -> np.ndarray:
     """d fn / d v at q, v in Pinocchio's tangent space (perturbing with integrate)."""
-    columns = []
-    for k in range(robot.nv):
-        e = np.zeros(robot.nv)
-        e[k] = H
-        plus = np.asarray(fn(robot.state(robot.integrate(q, e))), dtype=float)
-        minus = np.asarray(fn(robot.state(robot.integrate(q, -e))), dtype=float)
-        columns.append((plus - minus) / (2 * H))
-    return np.stack(columns, axis=-1)
+    return numeric_jacobian(robot, fn, q, h=H)
 
 
 # ---------------------------------------------------------------- input checks

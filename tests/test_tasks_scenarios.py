@@ -46,11 +46,15 @@ def test_the_panda_reaches_20_random_reachable_poses_with_the_limits_held_at_eve
     assert max(ticks) < 1000
 
 
-def _planar_swap(order, *, backend="hqp", steps=300, **options):
-    """The 4-link planar arm; the tracked target's path runs through an obstacle."""
+def _planar_run(order, *, ball_at, x, backend="hqp", steps=300, **options):
+    """The 4-link planar arm tracks a target moving down the line ``x`` past a ball.
+
+    Returns per tick: the ball's distance to the arm, the tracking error and the
+    joint-velocity jump from the previous tick.
+    """
     r = robots.load("planar", n=4, link_length=0.5)
-    ball = robots.Sphere(0.1, position=[1.2, 0.0, 0.0], name="ball")
-    track = T.FrameTask("ee", [1.2, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking")
+    ball = robots.Sphere(0.1, position=ball_at, name="ball")
+    track = T.FrameTask("ee", [x, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking")
     avoid = T.ObstacleAvoidanceTask(
         [ball], d_safe=0.05, d_influence=0.25, gain=0.5, name="obstacle"
     )
@@ -66,14 +70,25 @@ def _planar_swap(order, *, backend="hqp", steps=300, **options):
     distances, errors, jumps = [], [], []
     v_prev = ctrl.velocity
     for k in range(steps):
-        track.set_target([1.2, 0.8 - 1.6 * k / steps, 0.0], velocity=speed)
+        track.set_target([x, 0.8 - 1.6 * k / steps, 0.0], velocity=speed)
         step = ctrl.step(q)
         q = step.q
-        distances.append(step.min_distance)
+        distances.append(r.state(q).distances([ball])[0].distance)
         errors.append(step.errors["tracking"])
         jumps.append(np.linalg.norm(step.v - v_prev))
         v_prev = step.v
     return np.array(distances), np.array(errors), np.array(jumps)
+
+
+def _planar_swap(order, **options):
+    """The target's path runs through the ball: tracking and avoidance conflict."""
+    return _planar_run(order, ball_at=[1.2, 0.0, 0.0], x=1.2, **options)
+
+
+def _planar_behind(order, **options):
+    """The target's path is clear, but the links pass the ball on the way."""
+    distances, errors, _ = _planar_run(order, ball_at=[0.7, 0.1, 0.0], x=1.4, **options)
+    return distances, errors
 
 
 def test_planar_obstacle_over_tracking_keeps_the_safety_distance_and_gives_up_tracking():
@@ -185,33 +200,6 @@ def test_the_task_priority_transition_disturbs_tracking_near_the_obstacle_and_no
     np.testing.assert_allclose(t.J_do @ near, t.xd_do, atol=1e-9)  # obstacle task first
     assert np.linalg.norm(J @ near - xd) > 1e-3  # ... at the expense of tracking
     np.testing.assert_allclose(far, hqp.pinv(t.J_do) @ t.xd_do + hqp.pinv(J) @ xd, atol=1e-12)
-
-
-def _planar_behind(order, *, backend="hqp", steps=300, **options):
-    """Planar arm; the target's path is clear, but the links pass a ball on the way."""
-    r = robots.load("planar", n=4, link_length=0.5)
-    ball = robots.Sphere(0.1, position=[0.7, 0.1, 0.0], name="ball")
-    track = T.FrameTask("ee", [1.4, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking")
-    avoid = T.ObstacleAvoidanceTask(
-        [ball], d_safe=0.05, d_influence=0.25, gain=0.5, name="obstacle"
-    )
-    by_name = {"tracking": track, "obstacle": avoid}
-    stack = T.Stack(
-        [T.JointLimitsTask(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
-    )
-    ctrl = T.Controller(r, stack, dt=0.01, backend=backend, **options)
-    q = r.q0
-    for _ in range(200):
-        q = ctrl.step(q).q
-    speed = np.array([0.0, -1.6 / (steps * 0.01), 0.0])
-    distances, errors = [], []
-    for k in range(steps):
-        track.set_target([1.4, 0.8 - 1.6 * k / steps, 0.0], velocity=speed)
-        step = ctrl.step(q)
-        q = step.q
-        distances.append(r.state(q).distances([ball])[0].distance)
-        errors.append(step.errors["tracking"])
-    return np.array(distances), np.array(errors)
 
 
 def test_without_avoidance_the_links_pass_too_close_to_the_ball():
