@@ -77,6 +77,32 @@ def damped_pinv(
     return (Vt[:r].T * (s[:r] / (s[:r] ** 2 + damping**2))) @ U[:, :r].T
 
 
+def damped_solve_and_nullspace(
+    M: np.ndarray, rhs: np.ndarray, damping: float, *, atol: float = ATOL, rtol: float = RTOL
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(damped_pinv(M, damping) @ rhs, nullspace_basis(M))`` from one SVD.
+
+    Args:
+        M: Matrix of shape (m, n).
+        rhs: Right-hand side (m,).
+        damping: λ ≥ 0 (0 gives the pseudo-inverse).
+        atol: Absolute singular-value floor.
+        rtol: Relative singular-value floor.
+
+    Returns:
+        The (damped) minimum-norm least-squares solution (n,), and an orthonormal
+        null-space basis of ``M``, (n, n − rank).
+    """
+    m, n = M.shape
+    if m == 0:
+        return np.zeros(n), np.eye(n)
+    U, s, Vt = np.linalg.svd(M, full_matrices=True)
+    r = _rank_cut(s, atol, rtol)
+    s = s[:r]
+    x = Vt[:r].T @ ((s / (s**2 + damping**2)) * (U[:, :r].T @ rhs))
+    return x, Vt[r:].T.copy()
+
+
 def nullspace_basis(M: np.ndarray, *, atol: float = ATOL, rtol: float = RTOL) -> np.ndarray:
     """Orthonormal basis ``Z`` of the null space of ``M`` (``M Z ≈ 0``, ``ZᵀZ = I``).
 

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hqp.level import Level, row_violation
-from hqp.linalg import ATOL, damped_pinv, nullspace_basis
+from hqp.linalg import ATOL, damped_solve_and_nullspace, nullspace_basis
 from hqp.qp import solve_qp
 
 #: Inequality rows violated by more than this at a level's optimum are held as
@@ -206,7 +206,7 @@ def solve_cascade(
         # (this level's with zero slack, and those held from above) it is the
         # QP's optimum too, since it minimises a lower bound of the objective.
         # In a control loop this is the common case (limits not active).
-        z = damped_pinv(M, damping) @ rhs
+        z, N_M = damped_solve_and_nullspace(M, rhs, damping)
         if _keeps_inequalities(level, inherited, x + Z @ z):
             result.methods.append("svd")
             result.solvers.append(None)
@@ -223,7 +223,7 @@ def solve_cascade(
         x = x + Z @ z
 
         # Hold this level's optimum for every level below.
-        held = [M]
+        held = []
         if level.C is not None:
             values = level.C @ x
             viol = row_violation(values, level.lower, level.upper)
@@ -240,9 +240,11 @@ def solve_cascade(
             )
             held.append(_project(closed, Z))
         inherited.include(x)
-        E = np.vstack(held)
-        if E.shape[0]:
-            Z = Z @ nullspace_basis(E)
+        held = [rows for rows in held if rows.shape[0]]
+        if held:  # rows besides A_k to hold: one more SVD on all of them
+            Z = Z @ nullspace_basis(np.vstack([M, *held]))
+        elif M.shape[0]:
+            Z = Z @ N_M  # A_k alone: its null space came with the step
         result.times.append(time.perf_counter() - t0)
 
     result.x, result.minimum_norm = _minimum_norm(x, Z, inherited, solver=solver)
