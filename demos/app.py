@@ -162,6 +162,7 @@ class App:
         scene_options: dict[str, dict[str, Any]] | None = None,
         options: dict[str, Any] | None = None,
         animate: bool = False,
+        light_rendering: bool = True,
     ) -> None:
         self.server = server
         self.commands = CommandQueue()
@@ -188,6 +189,20 @@ class App:
             hint="Switch robot and tasks; every open tab follows.",
         )  # fmt: skip
         self._scene_dropdown.on_update(self._on_scene_dropdown)
+        self._readout_panel = server.gui.add_panel()
+        self._readout_panel.dock_left()
+        self._readout_panel.set_width(READOUT_WIDTH)
+        self._readout_tab = self._readout_panel.add_tab("Readouts")
+        self._light_node: Any = None
+        self._light_checkbox = server.gui.add_checkbox(
+            "Light rendering", light_rendering, order=0.5,
+            hint="No environment map and no shadows. Untick for the nicer look if your "
+            "browser has a GPU (software WebGL draws it about 3x slower).",
+        )  # fmt: skip
+        self._light_checkbox.on_update(
+            lambda _e: self.set_light_rendering(self._light_checkbox.value)
+        )
+        self.set_light_rendering(light_rendering)
         self.scene: Scene
         self._build(scene)
 
@@ -262,6 +277,29 @@ class App:
                 self._readouts()
             self.stats.record(start, time.perf_counter() - start, 1.0 / self.rate)
             return result
+
+    @property
+    def light_rendering(self) -> bool:
+        """Whether the page is drawn without environment map and shadows."""
+        return self._light_node is not None
+
+    def set_light_rendering(self, light: bool) -> None:
+        """Draw without environment map and shadows (cheap), or with them (default)."""
+        scene = self.server.scene
+        if light and self._light_node is None:
+            scene.configure_environment_map(None)
+            scene.configure_default_lights(True, cast_shadow=False)
+            self._light_node = scene.add_light_hemisphere(
+                "/hqp_light", sky_color=(255, 255, 255), ground_color=(120, 120, 130),
+                intensity=2.0,
+            )  # fmt: skip
+        elif not light and self._light_node is not None:
+            self._light_node.remove()
+            self._light_node = None
+            scene.configure_environment_map()
+            scene.configure_default_lights(True, cast_shadow=True)
+        if self._light_checkbox.value != light:
+            self._light_checkbox.value = light
 
     def switch_scene(self, name: str) -> None:
         """Replace the scene (robot, tasks, panel, scene nodes); the loop keeps running."""
@@ -347,7 +385,8 @@ class App:
             scale=target.scale,
             disable_rotations=not target.rotations,
             active_axes=(True, True, False) if target.planar else (True, True, True),
-            depth_test=False,
+            # depth_test=False would draw the gizmo through the hand, but makes the
+            # viser client re-render slowly every few frames (400 ms under SwiftShader).
             position=tuple(M.translation),
             wxyz=tuple(_wxyz(M.rotation)),
         )
@@ -559,11 +598,12 @@ class App:
             keyed(s["blend time"], self._set_blend_time)
 
         # ---------------------------------------------------------- readouts
-        readouts = gui.add_panel()
+        # The readouts panel (docked left) lives as long as the app; a scene only
+        # replaces the folder inside it.
+        with self._readout_tab:
+            readouts = gui.add_folder("Readouts", order=1.0)
         panel.folders.append(readouts)
-        readouts.dock_left()
-        readouts.set_width(READOUT_WIDTH)
-        with readouts.add_tab("Readouts"):
+        with readouts:
             panel.status = gui.add_markdown("")
             names = [t.name for t in scene.tasks]
             panel.plots["errors"] = self._plot("Task errors ‖e‖", names)
@@ -928,6 +968,7 @@ def build_app(
     obstacles: int | None = None,
     backend: str | None = None,
     animate: bool = False,
+    light_rendering: bool = True,
 ) -> App:
     """Build the demo on a viser server and (by default) start its control loop.
 
@@ -939,6 +980,8 @@ def build_app(
         obstacles: Initial number of obstacle spheres of the panda scene.
         backend: Initial backend (one of :data:`hqp.BACKENDS`).
         animate: Move the target on a circle from the start.
+        light_rendering: Draw without environment map and shadows (the default: software
+            WebGL draws it 3x faster); ``False`` for viser's environment-mapped look.
 
     Returns:
         The :class:`App`.
@@ -950,8 +993,9 @@ def build_app(
     scene_options = {} if obstacles is None else {"panda": {"obstacles": int(obstacles)}}
     options = {} if backend is None else {"backend": backend}
     app = App(
-        server, scene, rate=rate, scene_options=scene_options, options=options, animate=animate
-    )
+        server, scene, rate=rate, scene_options=scene_options, options=options,
+        animate=animate, light_rendering=light_rendering,
+    )  # fmt: skip
     if start_loop:
         app.start()
     return app

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import textwrap
 import threading
 from collections.abc import Sequence
 from typing import Any
@@ -47,7 +48,10 @@ drive the demo).
 
 
 def _scene_list() -> str:
-    return "\n".join(f"  {name:<9} {text}" for name, text in SCENE_HELP.items())
+    return "\n".join(
+        textwrap.fill(text, 84, initial_indent=f"  {name:<10}", subsequent_indent=" " * 12)
+        for name, text in SCENE_HELP.items()
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,6 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--animate", action="store_true", help="move the target on a circle from the start"
     )
     demo.add_argument(
+        "--full-rendering", action="store_true",
+        help="draw with viser's environment map and shadows (nicer; needs a GPU in the "
+        "browser, software WebGL draws it about 3x slower); also a checkbox in the page",
+    )  # fmt: skip
+    demo.add_argument(
         "--measure", type=float, default=None, metavar="SECONDS",
         help="run for SECONDS (after 1 s of warm-up) with the target animated, print the "
         "achieved loop rate and tick-time percentiles, and exit",
@@ -117,6 +126,7 @@ def run_demo(args: argparse.Namespace, *, stop: threading.Event | None = None) -
         app = build_app(
             args.scene, server, rate=args.rate, obstacles=args.obstacles,
             backend=args.backend, animate=args.animate or args.measure is not None,
+            light_rendering=not args.full_rendering,
         )  # fmt: skip
         url_host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(

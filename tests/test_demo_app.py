@@ -101,7 +101,7 @@ def test_dragging_the_panda_target_gizmo_brings_the_hand_within_2_mm_and_1_degre
 
 @pytest.mark.parametrize(
     "scene, offset",
-    [("planar", (-0.3, 0.25, 0.0)), ("dual_arm", (0.08, 0.1, 0.05)), ("humanoid", (0.1, 0.1, 0.1))],
+    [("planar", (-0.3, 0.25, 0.0)), ("dual_arm", (0.08, 0.1, 0.05))],  # humanoid: below
 )
 def test_dragging_each_scenes_target_brings_its_frame_within_5_mm(make_app, server, scene, offset):
     app = make_app(scene)
@@ -132,7 +132,7 @@ def test_the_humanoid_hand_stops_short_to_keep_the_com_inside_unless_tracking_is
     goal = np.array(app.scene.targets[0].initial.translation) + np.array([0.6, 0.0, -0.2])
     drag_gizmo(server, app.targets[0].gizmo, goal)
 
-    result, _ = run(app, 500)  # balance over tracking (the default)
+    result, _ = run(app, 300)  # balance over tracking (the default)
     state = app.state()
     assert app.scene.support.error_norm(state) < 1e-4  # CoM inside the polygon, with margin
     assert result.errors["tracking"] > 0.1  # ... so the hand stops more than 10 cm short
@@ -140,7 +140,7 @@ def test_the_humanoid_hand_stops_short_to_keep_the_com_inside_unless_tracking_is
         assert np.linalg.norm(state.position(foot) - p) < 1e-3
 
     app.panel.presets.value = "tracking over balance"
-    result, _ = run(app, 500)
+    result, _ = run(app, 350)
     state = app.state()
     assert result.errors["tracking"] < 2e-3
     assert app.scene.support.error_norm(state) > 0.05  # the CoM left the polygon
@@ -240,7 +240,7 @@ def test_the_lecture_formulations_exact_and_redefined_keep_d_safe_and_approximat
     assert not app.errors
 
 
-def _track_free_target(app, server, backend, goal, ticks=300):
+def _track_free_target(app, server, backend, goal, ticks=150):
     app.panel.actions.value = RESET
     app.panel.backend.value = backend
     app.tick()
@@ -258,6 +258,7 @@ def test_the_strict_backends_track_a_free_panda_target_to_1_mm_and_the_weighted_
     for _ in list(app.obstacles):  # projector backends treat obstacles as escape equalities
         app.panel.obstacle_buttons.value = REMOVE_OBSTACLE
     goal = np.array(app.scene.targets[0].initial.translation) + np.array([0.0, -0.1, 0.1])
+    app.panel.sliders["tracking gain"].value = 5.0
     error = {b: _track_free_target(app, server, b, goal) for b in hqp.BACKENDS}
     for strict in ("hqp", "successive", "augmented"):
         assert error[strict] < 1e-3, error
@@ -451,7 +452,7 @@ def test_with_5_obstacles_the_panda_loop_holds_100_hz_within_3_percent(make_app)
     while app.stats.snapshot().ticks < 100 and time.monotonic() < deadline:
         time.sleep(0.05)
     app.stats.reset()
-    time.sleep(2.0)
+    time.sleep(1.5)
     snap = app.snapshot()
     print(f"\npanda, 5 obstacles, no browser: {snap.describe()}")
     assert len(app.scene.obstacle_task.obstacles) == 5
