@@ -75,6 +75,8 @@ class TargetHandles:
 
     gizmo: Any
     marker: Any
+    label: Any
+    text: str
     warning: bool = False
 
 
@@ -391,16 +393,16 @@ class App:
             wxyz=tuple(_wxyz(M.rotation)),
         )
         marker = self.server.scene.add_icosphere(
-            f"{base}/target_{index}/marker", radius=0.025, color=TARGET_OK, opacity=0.9
+            f"{base}/target_{index}/marker", radius=0.03, color=TARGET_OK, opacity=0.9
         )
-        self.server.scene.add_label(f"{base}/target_{index}/label", target.label)
+        label = self.server.scene.add_label(f"{base}/target_{index}/label", target.label)
 
         async def on_update(event) -> None:  # ordered: runs on viser's event loop
             pose = (tuple(event.target.position), tuple(event.target.wxyz))
             self._put(lambda: self._set_target(index, *pose), key=("target", index))
 
         gizmo.on_update(on_update)
-        return TargetHandles(gizmo, marker)
+        return TargetHandles(gizmo, marker, label, target.label)
 
     def _add_obstacle_nodes(self, base: str, obstacle: Sphere) -> ObstacleHandles:
         key = obstacle.name.replace(" ", "_")
@@ -793,6 +795,7 @@ class App:
         if warning != handles.warning:
             handles.warning = warning
             handles.marker.color = TARGET_WARNING if warning else TARGET_OK
+            handles.label.text = f"{handles.text} ⚠ not reached" if warning else handles.text
 
     @property
     def target_warning(self) -> bool:

@@ -160,7 +160,7 @@ def distance_color(d: float, d_safe: float, d_influence: float) -> np.ndarray:
 class DistanceSegments:
     """Closest-point segments (robot point to obstacle/other-body point), coloured by distance."""
 
-    def __init__(self, server: Any, name: str, thickness: float = 0.006) -> None:
+    def __init__(self, server: Any, name: str, thickness: float = 0.01) -> None:
         self._handle = server.scene.add_line_segments(
             name,
             points=np.zeros((1, 2, 3), np.float32),

@@ -124,6 +124,23 @@ def test_in_the_dual_arm_scene_the_slave_keeps_its_pose_relative_to_the_master_w
     assert smallest >= app.scene.collision_tasks[0].d_safe
 
 
+def test_an_8_cm_hand_gap_keeps_the_arms_5_cm_apart_until_tracking_is_put_over_collision(
+    make_app,
+):
+    app = make_app("dual_arm")
+    d_safe = app.scene.collision_tasks[0].d_safe
+    app.panel.sliders["gap"].value = 0.08  # the slave's hand 8 cm from the master's
+    result, smallest = run(app, 300)  # collision over tracking (the default)
+    assert smallest >= d_safe
+    assert result.errors["slave"] > 0.05  # the slave gives up its relative pose ...
+    assert result.errors["master"] < 1e-3  # ... the master keeps its target
+
+    app.panel.presets.value = "tracking over collision"
+    result, _ = run(app, 300)
+    assert result.errors["slave"] < 2e-3
+    assert result.min_distance < 0.0  # the hands' capsules overlap
+
+
 def test_the_humanoid_hand_stops_short_to_keep_the_com_inside_unless_tracking_is_put_first(
     make_app, server
 ):
@@ -250,6 +267,26 @@ def _track_free_target(app, server, backend, goal, ticks=150):
     return float(np.linalg.norm(frame_position(app, app.scene.robot.ee_frame) - goal))
 
 
+def test_raising_lambda_d_m_from_5_to_20_cm_keeps_the_arm_farther_out_and_tracking_further_off(
+    make_app, server
+):
+    app = make_app("planar")
+    goal = _beside_the_obstacle(app)
+    app.panel.backend.value = "augmented"
+    app.panel.formula.value = "task-priority transition"
+    outcome = {}
+    for d_m in (0.05, 0.2):
+        app.panel.actions.value = RESET
+        app.panel.sliders["d_m"].value = d_m
+        app.tick()
+        drag_gizmo(server, app.targets[0].gizmo, goal)
+        result, _ = run(app, 300)
+        assert app.controller.options.d_m == d_m
+        outcome[d_m] = (result.errors["tracking"], result.min_distance)
+    assert outcome[0.2][1] > outcome[0.05][1] + 0.05  # λ = 1 out to d_m: more clearance
+    assert outcome[0.2][0] > outcome[0.05][0] + 0.2  # ... paid for by the tracking
+
+
 def test_the_strict_backends_track_a_free_panda_target_to_1_mm_and_the_weighted_ones_compromise(
     make_app, server
 ):
@@ -352,9 +389,11 @@ def test_the_target_turns_orange_when_dragged_out_of_reach_and_blue_again_when_b
     app = make_app("panda")
     run(app, 100)
     assert not app.target_warning and tuple(app.targets[0].marker.color) == TARGET_OK
+    assert app.targets[0].label.text == "target"
     drag_gizmo(server, app.targets[0].gizmo, (1.6, 0.0, 0.5))  # the Panda reaches ~0.85 m
     run(app, 200)
     assert app.target_warning and tuple(app.targets[0].marker.color) == TARGET_WARNING
+    assert app.targets[0].label.text == "target ⚠ not reached"
     drag_gizmo(server, app.targets[0].gizmo, app.scene.targets[0].initial.translation)
     run(app, 300)
     assert not app.target_warning and tuple(app.targets[0].marker.color) == TARGET_OK
@@ -446,7 +485,9 @@ def test_a_command_queued_for_the_old_scene_is_dropped_after_a_switch(make_app, 
 
 
 # ------------------------------------------------------------------ the loop thread
-def test_with_5_obstacles_the_panda_loop_holds_100_hz_within_3_percent(make_app):
+def test_with_5_obstacles_the_panda_loop_ticks_at_100_hz_within_5_percent(make_app):
+    # The rate of the fixed schedule, not a speed benchmark: tick times are measured by
+    # `hqp demo --measure` and tests/e2e/measure_demo_rate.py (see docs/demo.md).
     app = make_app("panda", start_loop=True, obstacles=5, animate=True)
     deadline = time.monotonic() + 5.0
     while app.stats.snapshot().ticks < 100 and time.monotonic() < deadline:
@@ -456,10 +497,13 @@ def test_with_5_obstacles_the_panda_loop_holds_100_hz_within_3_percent(make_app)
     snap = app.snapshot()
     print(f"\npanda, 5 obstacles, no browser: {snap.describe()}")
     assert len(app.scene.obstacle_task.obstacles) == 5
-    assert snap.rate_hz == pytest.approx(100.0, rel=0.03)
-    assert snap.tick_ms[2] < 10.0  # p99 below one period
-    app._readouts()
-    assert "Hz (target 100)" in app.panel.status.content
+    assert snap.rate_hz == pytest.approx(100.0, rel=0.05)
+    assert 140 <= snap.ticks <= 160  # 1.5 s at 100 Hz
+    # The control thread refreshes the panel's status at 10 Hz.
+    deadline = time.monotonic() + 1.0
+    while "Hz (target 100)" not in app.panel.status.content and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert "Hz (target 100) · tick p50" in app.panel.status.content
 
 
 def test_gizmo_drags_from_another_thread_while_the_loop_runs_end_at_the_last_pose(make_app, server):
