@@ -179,7 +179,6 @@ class App:
         self._tick_lock = threading.RLock()
         self._generation = 0
         self._loop: FixedRateLoop | None = None
-        self._closed = False
         self.errors: deque[str] = deque(maxlen=5)
         self.last: StepResult | None = None
         self.ticks = 0
@@ -286,7 +285,7 @@ class App:
         return self._light_node is not None
 
     def set_light_rendering(self, light: bool) -> None:
-        """Draw without environment map and shadows (cheap), or with them (default)."""
+        """Draw without environment map and shadows (cheap, the default), or with them."""
         scene = self.server.scene
         if light and self._light_node is None:
             scene.configure_environment_map(None)

@@ -118,6 +118,9 @@ def run_demo(args: argparse.Namespace, *, stop: threading.Event | None = None) -
     if args.obstacles < 0:
         print("hqp demo: --obstacles must be >= 0", file=sys.stderr)
         return 2
+    if not 1.0 <= args.rate <= 2000.0:
+        print(f"hqp demo: --rate must be between 1 and 2000 Hz, got {args.rate:g}", file=sys.stderr)
+        return 2
     from hqp.demos import build_app
 
     server = start_server(args.host, args.port)

@@ -136,3 +136,11 @@ def test_ctrl_c_stops_the_demo_process_cleanly_within_5_seconds():
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_hqp_demo_refuses_a_rate_of_0_hz_with_status_2_before_starting_a_server(
+    monkeypatch, capsys
+):
+    monkeypatch.setattr(cli, "start_server", lambda *a: pytest.fail("server started"))
+    assert cli.main(["demo", "--rate", "0"]) == 2
+    assert "--rate must be between 1 and 2000 Hz" in capsys.readouterr().err
