@@ -63,7 +63,7 @@ ADD_OBSTACLE, REMOVE_OBSTACLE = "Add obstacle", "Remove obstacle"
 ALPHA_LABEL = "α (successive)"  # noqa: RUF001 - the lecture's symbol
 ALPHA_HINT = "q̇ = J⁺ẋ + (I − αJ⁺J)φ̇"  # noqa: RUF001
 READOUT_WIDTH = 360
-VIEW_SHIFT_DEG = 18.0
+VIEW_SHIFT_DEG = 21.0  # atan(200 px / 521 px): 200 px left of centre at fov 75°, 800 px high
 _PLOT_COLORS = (
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
 )  # fmt: skip
@@ -846,9 +846,10 @@ class App:
         if len(h) >= 2:
             t = np.array([s.t for s in h])
             names = [task.name for task in self.scene.tasks]
+            # Errors below 1e-9 are noise (and make uPlot label every tick "0").
             panel.plots["errors"].data = (
                 t,
-                *[np.array([s.errors.get(n, 0.0) for s in h]) for n in names],
+                *[_denoise(np.array([s.errors.get(n, 0.0) for s in h])) for n in names],
             )
             if "distance" in panel.plots:
                 panel.plots["distance"].data = (
@@ -936,10 +937,15 @@ def _initial_view(position, focus, up) -> tuple[np.ndarray, np.ndarray, np.ndarr
     centre by about 20 degrees of view: turn the view direction right by that.
     """
     position, focus, up = (np.asarray(v, float) for v in (position, focus, up))
-    angle = -math.radians(VIEW_SHIFT_DEG)
     direction = focus - position
-    look = pin.AngleAxis(angle, up / np.linalg.norm(up)).matrix() @ direction
-    return position, position + look, up
+    right = np.cross(direction, up)
+    camera_up = np.cross(right, direction)  # the screen's vertical, seen from the camera
+    turn = pin.AngleAxis(-math.radians(VIEW_SHIFT_DEG), camera_up / np.linalg.norm(camera_up))
+    return position, position + turn.matrix() @ direction, up
+
+
+def _denoise(values: np.ndarray) -> np.ndarray:
+    return np.where(np.abs(values) < 1e-9, 0.0, values)
 
 
 def _check_rate(rate: Any) -> float:

@@ -204,7 +204,6 @@ def planar_scene(*, n: int = 4) -> Scene:
         "tracking over obstacle": [["joint limits"], ["tracking"], ["obstacles"], ["posture"]],
     }
     stack = Stack([[limits], [avoid], [tracking], [posture]])
-    mid = 0.5 * reach
     return Scene(
         name="planar",
         title=f"Planar {n}-link arm (lecture 4)",
@@ -230,7 +229,11 @@ def planar_scene(*, n: int = 4) -> Scene:
         planar=True,
         presets=presets,
         default_preset="obstacle over tracking",
-        camera=((mid, -0.45 * reach, 1.25 * reach), (mid, 0.3 * reach, 0.0), (0.0, 0.0, 1.0)),
+        camera=(
+            (0.4 * reach, -0.65 * reach, 1.3 * reach),
+            (0.4 * reach, 0.2 * reach, 0.0),
+            (0, 0, 1),
+        ),
     )
 
 

@@ -45,7 +45,7 @@ def main(out: Path) -> None:
             )
             page = browser.new_context(viewport=dict(VIEWPORT), device_scale_factor=1).new_page()
             client = open_viser(page, server, nodes=[app.targets[0].gizmo.name], timeout=60.0)
-            position, look_at, _ = _initial_view((1.05, -0.8, 0.75), (0.42, 0.05, 0.32), (0, 0, 1))
+            position, look_at, _ = _initial_view((1.2, -0.9, 0.8), (0.32, 0.0, 0.33), (0, 0, 1))
             client.camera.position, client.camera.look_at = tuple(position), tuple(look_at)
             for button in page.locator(".mantine-Notification-closeButton").all():
                 button.click()
