@@ -217,7 +217,11 @@ class ObstacleAvoidanceTask(_CollisionTask):
 class SelfCollisionTask(_CollisionTask):
     """Keep the robot's own bodies apart (e.g. the two arms of ``dual_panda``).
 
-    Pairs come from ``robot.self_collision_pairs`` (SRDF-filtered).
+    Pairs come from ``robot.self_collision_pairs`` (SRDF-filtered). The
+    defaults keep ``d_influence`` below the gaps of an arm at rest (a Panda's
+    wrist is 0.17 m from its own fingers): inside the influence zone the
+    projector backends' escape row pushes continuously, so a wide zone would
+    make an idle arm drift.
 
     Args:
         d_safe: Distance to keep (m).
@@ -229,8 +233,8 @@ class SelfCollisionTask(_CollisionTask):
     def __init__(
         self,
         *,
-        d_safe: float = 0.05,
-        d_influence: float = 0.2,
+        d_safe: float = 0.03,
+        d_influence: float = 0.12,
         gain: float = 0.5,
         name: str = "self collision",
     ) -> None:

@@ -167,9 +167,7 @@ class CascadeResult:
     minimum_norm: bool = True
 
 
-def solve_cascade(
-    levels: tuple[Level, ...], *, solver: str, damping: float = 0.0
-) -> CascadeResult:
+def solve_cascade(levels: tuple[Level, ...], *, solver: str, damping: float = 0.0) -> CascadeResult:
     """Solve the hierarchy lexicographically.
 
     Args:
