@@ -129,6 +129,14 @@ def _pose(translation: Sequence[float], rotation: np.ndarray | None = None) -> p
     return pin.SE3(np.eye(3) if rotation is None else rotation, np.asarray(translation, float))
 
 
+def _obstacle_presets() -> dict[str, list[list[str]]]:
+    """The lecture's swap for a stack joint limits / obstacles / tracking / posture."""
+    return {
+        "obstacle over tracking": [["joint limits"], ["obstacles"], ["tracking"], ["posture"]],
+        "tracking over obstacle": [["joint limits"], ["tracking"], ["obstacles"], ["posture"]],
+    }
+
+
 # ------------------------------------------------------------------------------- panda
 PANDA_SPAWN = [
     (0.50, 0.30, 0.50),
@@ -155,10 +163,7 @@ def panda_scene(*, obstacles: int = 2) -> Scene:
     avoid = ObstacleAvoidanceTask(spheres, d_safe=0.05, d_influence=0.25, gain=0.5)
     limits = JointLimitsTask(robot)
     posture = PostureTask(robot, robot.q0, gain=0.5)
-    presets = {
-        "obstacle over tracking": [["joint limits"], ["obstacles"], ["tracking"], ["posture"]],
-        "tracking over obstacle": [["joint limits"], ["tracking"], ["obstacles"], ["posture"]],
-    }
+    presets = _obstacle_presets()
     stack = Stack([[limits], [avoid], [tracking], [posture]])
     return Scene(
         name="panda",
@@ -199,10 +204,7 @@ def planar_scene(*, n: int = 4) -> Scene:
     avoid = ObstacleAvoidanceTask([obstacle], d_safe=0.05, d_influence=0.3, gain=0.5)
     limits = JointLimitsTask(robot)
     posture = PostureTask(robot, robot.q0, gain=0.5)
-    presets = {
-        "obstacle over tracking": [["joint limits"], ["obstacles"], ["tracking"], ["posture"]],
-        "tracking over obstacle": [["joint limits"], ["tracking"], ["obstacles"], ["posture"]],
-    }
+    presets = _obstacle_presets()
     stack = Stack([[limits], [avoid], [tracking], [posture]])
     return Scene(
         name="planar",

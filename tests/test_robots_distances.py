@@ -14,21 +14,6 @@ from hqp import robots
 H = 1e-6
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return robots.load("panda")
-
-
-@pytest.fixture(scope="module")
-def dual():
-    return robots.load("dual_panda")
-
-
-@pytest.fixture(scope="module")
-def humanoid():
-    return robots.load("humanoid")
-
-
 def distance_of(pair: robots.DistancePair, self_pairs: bool, obstacles=()):
     """A function state -> distance of the same (body, other) pair."""
 

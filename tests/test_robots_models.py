@@ -19,21 +19,6 @@ PANDA_SRDF = ROBOT_DIR / "panda_description/srdf/panda.srdf"
 PANDA_DEFAULT = [0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398]
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return robots.load("panda")
-
-
-@pytest.fixture(scope="module")
-def dual():
-    return robots.load("dual_panda")
-
-
-@pytest.fixture(scope="module")
-def humanoid():
-    return robots.load("humanoid")
-
-
 def capsule_segment(obj: pin.GeometryObject) -> tuple[np.ndarray, np.ndarray]:
     """Segment end points of a capsule object, in its parent joint frame."""
     h = obj.geometry.halfLength

@@ -15,16 +15,6 @@ from hqp.errors import InvalidOptionError
 H = 1e-6
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return robots.load("panda")
-
-
-@pytest.fixture(scope="module")
-def humanoid():
-    return robots.load("humanoid")
-
-
 def tilted_humanoid_q(humanoid: robots.Robot, seed: int) -> np.ndarray:
     """Random joints and a base that is translated and rotated about every axis."""
     base = pin.SE3(pin.rpy.rpyToMatrix(0.2, -0.3, 0.7), np.array([0.1, -0.2, 0.75]))
