@@ -644,6 +644,9 @@ class App:
             p[2] = 0.0
         R = pin.Quaternion(wxyz[0], wxyz[1], wxyz[2], wxyz[3]).normalized().matrix()
         target.task.set_target(pin.SE3(R, p))
+        if index == 0:
+            # A moving target leaves a steady lag (speed / gain): that is not "out of reach".
+            self._reach.clear()
 
     def _move_obstacle(self, obstacle: Sphere, position) -> None:
         p = np.array(position, float)
@@ -776,10 +779,15 @@ class App:
         p = centre + 0.12 * offset * (2.0 if target.planar else 1.0)
         M = pin.SE3(target.task.target.rotation, p)
         target.task.set_target(M)
+        self._reach.clear()  # see _set_target: no warning while the target moves
         self.targets[0].gizmo.position = tuple(p)
 
     def _watch_reach(self, result: StepResult) -> None:
-        """Target 0 turns orange when its error stays above tolerance and stops shrinking."""
+        """Target 0 turns orange when its error stays above tolerance and stops shrinking.
+
+        The 0.5 s window restarts whenever the target moves, so only a target held
+        still can be flagged: while it is dragged or animated, the error is tracking lag.
+        """
         task = self.scene.targets[0].task
         error = result.errors.get(task.name, 0.0)
         t = self._sim_time

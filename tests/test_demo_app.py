@@ -399,6 +399,26 @@ def test_the_target_turns_orange_when_dragged_out_of_reach_and_blue_again_when_b
     assert not app.target_warning and tuple(app.targets[0].marker.color) == TARGET_OK
 
 
+def test_a_slow_drag_within_reach_never_turns_the_target_orange_even_though_the_hand_lags(
+    make_app, server
+):
+    app = make_app("panda")
+    run(app, 50)
+    gizmo = app.targets[0].gizmo
+    start = np.array(gizmo.position)
+    lags = []
+    for step in range(1, 51):  # 10 cm up at 4 cm/s: a 2 mm move every 5 ticks (50 ms)
+        drag_gizmo(server, gizmo, start + np.array([0.0, 0.0, 0.002 * step]))
+        for _ in range(5):
+            result = app.tick()
+            assert not app.target_warning, f"warned at move {step}"
+        lags.append(result.errors["tracking"])
+    assert min(lags[25:]) > app.scene.reach_tolerance  # the hand lags by more than 1 cm
+    result, _ = run(app, 200)  # gain 2/s: 2 s take the lag down by e^-4
+    assert result.errors["tracking"] < 1e-3
+    assert not app.target_warning
+
+
 def test_the_closest_point_segments_show_one_segment_per_close_pair_red_below_d_safe(
     make_app, server
 ):
