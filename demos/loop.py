@@ -140,6 +140,19 @@ class FixedRateLoop:
     ``max_backlog`` seconds (a suspended process, a scene switch), it restarts
     the schedule from now instead of bursting through the missed ticks. An
     exception in ``tick`` is passed to ``on_error`` and the loop goes on.
+
+    Args:
+        tick: Called once per period, in the loop's thread.
+        rate: Returns the rate to keep (Hz); read after every tick, so a
+            change applies from the next period.
+        on_error: Receives what ``tick`` raised.
+        max_backlog: How far behind schedule (s) the loop may fall before it
+            restarts the schedule from now.
+        name: The thread's name.
+        clock: Monotonic time in seconds (``time.perf_counter``).
+        wait: Sleeps for the given seconds; by default a wait that ``stop``
+            interrupts. ``clock`` and ``wait`` are replaceable so the schedule
+            can be checked with a fake clock instead of real time.
     """
 
     def __init__(
@@ -150,12 +163,16 @@ class FixedRateLoop:
         on_error: Callable[[BaseException], None] | None = None,
         max_backlog: float = 0.1,
         name: str = "hqp-demo-loop",
+        clock: Callable[[], float] = time.perf_counter,
+        wait: Callable[[float], object] | None = None,
     ) -> None:
         self._tick = tick
         self._max_backlog = max_backlog
         self._rate = rate
         self._on_error = on_error
+        self._clock = clock
         self._stop = threading.Event()
+        self._wait = self._stop.wait if wait is None else wait
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     @property
@@ -174,17 +191,26 @@ class FixedRateLoop:
             self._thread.join(timeout)
 
     def _run(self) -> None:
-        next_time = time.perf_counter()
+        next_time = self._clock()
         while not self._stop.is_set():
-            try:
-                self._tick()
-            except Exception as error:  # a broken tick must not kill the demo
-                if self._on_error is not None:
-                    self._on_error(error)
-            period = 1.0 / max(self._rate(), 1e-3)
-            next_time += period
-            delay = next_time - time.perf_counter()
-            if delay > 0:
-                self._stop.wait(delay)
-            elif delay < -max(self._max_backlog, period):
-                next_time = time.perf_counter()
+            next_time = self.run_once(next_time)
+
+    def run_once(self, scheduled: float) -> float:
+        """One tick due at ``scheduled`` (clock s): tick, wait; return the next due time.
+
+        ``start`` runs this in a loop in the thread; it is public so the schedule
+        can be driven by hand with a fake ``clock``.
+        """
+        try:
+            self._tick()
+        except Exception as error:  # a broken tick must not kill the demo
+            if self._on_error is not None:
+                self._on_error(error)
+        period = 1.0 / max(self._rate(), 1e-3)
+        next_time = scheduled + period
+        delay = next_time - self._clock()
+        if delay > 0:
+            self._wait(delay)
+        elif delay < -max(self._max_backlog, period):
+            next_time = self._clock()
+        return next_time

@@ -4,7 +4,7 @@ Gizmo drags are injected as the client's messages (drag start / update / end), s
 viser's own handler sets the handle's pose and runs the app's ``on_update`` callback,
 exactly as for a mouse drag; GUI inputs are set through their handles' ``.value``,
 which runs their callbacks. Ticks are driven by hand (``start_loop=False``) except
-in the loop-rate tests.
+in the loop-thread tests.
 """
 
 from __future__ import annotations
@@ -505,22 +505,23 @@ def test_a_command_queued_for_the_old_scene_is_dropped_after_a_switch(make_app, 
 
 
 # ------------------------------------------------------------------ the loop thread
-def test_with_5_obstacles_the_panda_loop_ticks_at_100_hz_within_5_percent(make_app):
-    # The rate of the fixed schedule, not a speed benchmark: tick times are measured by
-    # `hqp demo --measure` and tests/e2e/measure_demo_rate.py (see docs/demo.md).
+def test_with_5_obstacles_the_loop_thread_ticks_the_panda_and_the_panel_shows_the_measured_rate(
+    make_app,
+):
+    # Liveness and wiring only: the schedule is checked on a fake clock in
+    # test_demo_loop.py, and the rate this machine holds is measured by
+    # benchmarks/bench_demo_rate.py and `hqp demo --measure` (figures in docs/demo.md).
     app = make_app("panda", start_loop=True, obstacles=5, animate=True)
-    deadline = time.monotonic() + 5.0
-    while app.stats.snapshot().ticks < 100 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    app.stats.reset()
-    time.sleep(1.5)
-    snap = app.snapshot()
-    print(f"\npanda, 5 obstacles, no browser: {snap.describe()}")
     assert len(app.scene.obstacle_task.obstacles) == 5
-    assert snap.rate_hz == pytest.approx(100.0, rel=0.05)
-    assert 140 <= snap.ticks <= 160  # 1.5 s at 100 Hz
-    # The control thread refreshes the panel's status at 10 Hz.
-    deadline = time.monotonic() + 1.0
+    deadline = time.monotonic() + 10.0
+    while app.stats.snapshot().ticks < 50 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    snap = app.snapshot()
+    assert snap.ticks >= 50, f"the loop thread ran {snap.ticks} ticks in 10 s"
+    assert snap.target_hz == 100.0 and snap.rate_hz > 0.0
+    assert app.running and not app.errors
+    # The control thread refreshes the panel's status at 10 Hz with what it measured.
+    deadline = time.monotonic() + 2.0
     while "Hz (target 100)" not in app.panel.status.content and time.monotonic() < deadline:
         time.sleep(0.02)
     assert "Hz (target 100) · tick p50" in app.panel.status.content

@@ -1,12 +1,13 @@
 """Measure the demo's control loop with browser tabs connected (headless Chromium).
 
-    python tests/e2e/measure_demo_rate.py [--scene panda] [--obstacles 5] [--seconds 10]
-                                          [--tabs 1] [--full-rendering]
+    python benchmarks/bench_demo_rate.py [--scene panda] [--obstacles 5] [--seconds 10]
+                                         [--tabs 1] [--full-rendering]
 
-Not a test (pytest does not collect it). Starts the demo with the target animated (so
-the robot, the segments and the readouts change every tick), opens ``--tabs`` pages,
-waits until they have drawn the scene, discards 2 s of warm-up and prints the achieved
-rate and tick-time percentiles. ``hqp demo --measure`` does the same without a browser.
+A benchmark, not a test: the rate depends on the machine and its load. Starts the
+demo with the target animated (so the robot, the segments and the readouts change every
+tick), opens ``--tabs`` pages, waits until they have drawn the scene, discards 2 s of
+warm-up and prints the achieved rate and tick-time percentiles. ``hqp demo --measure``
+does the same without a browser.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+# The browser harness of the real-browser tests (Chromium path, flags, readiness waits).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "e2e"))
 
 from viser_harness import (
     CHROMIUM_ARGS,
