@@ -160,7 +160,7 @@ def panda_scene(*, obstacles: int = 2) -> Scene:
         for i in range(obstacles)
     ]
     tracking = FrameTask(robot.ee_frame, target, mode="pose", gain=2.0, name="tracking")
-    avoid = ObstacleAvoidanceTask(spheres, d_safe=0.05, d_influence=0.25, gain=0.5)
+    avoid = ObstacleAvoidanceTask(spheres, d_safe=0.05, d_influence=0.15, gain=0.5)
     limits = JointLimitsTask(robot)
     posture = PostureTask(robot, robot.q0, gain=0.5)
     presets = _obstacle_presets()

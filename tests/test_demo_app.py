@@ -306,6 +306,47 @@ def test_the_strict_backends_track_a_free_panda_target_to_1_mm_and_the_weighted_
     assert not app.errors
 
 
+@pytest.mark.parametrize("scene", list(SCENES))
+def test_every_backend_and_obstacle_formula_drives_each_scene_from_reset_inside_its_limits(
+    make_app, scene
+):
+    app = make_app(scene)
+    robot = app.scene.robot
+    names = [task.name for task in app.scene.tasks]
+    for backend in hqp.BACKENDS:
+        app.panel.backend.value = backend
+        for formula in [None] if backend == "hqp" else list(FORMULATIONS):
+            if formula is not None:
+                app.panel.formula.value = formula
+            app.panel.actions.value = RESET
+            for _ in range(60):
+                result = app.tick()
+                where = f"{scene}, {backend}, {formula}, tick {app.ticks}"
+                assert np.isfinite(result.q).all() and np.isfinite(result.v).all(), where
+                assert robot.within_limits(result.q), where
+            assert app.controller.options.backend == backend
+            assert sorted(result.errors) == sorted(names)
+            assert all(np.isfinite(e) and e >= 0.0 for e in result.errors.values())
+    assert not app.errors
+
+
+def test_at_rest_the_panda_obstacles_are_outside_the_escape_zone_so_projector_backends_track(
+    make_app,
+):
+    # Inside d_influence the lecture's escape rows push on every tick, whatever the
+    # target: spheres that start inside the zone would push the idle arm into its limits.
+    app = make_app("panda")
+    assert app.scene.obstacle_task.pairs(app.state()) == []
+    for backend in ("successive", "augmented"):
+        app.panel.backend.value = backend
+        for formula in ("exact", "redefined space", "approximate"):
+            app.panel.formula.value = formula
+            app.panel.actions.value = RESET
+            result, _ = run(app, 300)
+            assert result.errors["tracking"] < 2e-3, (backend, formula, result.errors)
+    assert not app.errors
+
+
 def test_the_formula_and_solver_dropdowns_are_greyed_out_where_they_do_not_apply(make_app):
     app = make_app("panda")
     panel = app.panel
