@@ -34,8 +34,9 @@ class ControlOptions:
             :func:`hqp.solve`). The default 0.05 keeps the joint velocity
             bounded near algorithmic singularities (an active obstacle row
             nearly spanned by the tracking rows): on the lecture's planar
-            scene the largest tick-to-tick jump drops from ~400 rad/s (λ = 0)
-            to ~2 rad/s; 0 gives the exact lexicographic optimum.
+            swap without a joint-limits level, the largest tick-to-tick
+            ``||Δq̇||`` drops from 733 rad/s (λ = 0) to 2.6 rad/s (figures in
+            docs/tasks.md §7.3); 0 gives the exact lexicographic optimum.
         priority_ratio: ``"priority_dls"`` weights ``p_i = ratio**i`` (level i).
         alpha: Soft blend α of ``"successive"``.
         obstacle_formula: For projector backends, one of :data:`hqp.OBSTACLE_FORMULAS`
