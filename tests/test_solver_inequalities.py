@@ -121,3 +121,27 @@ def test_a_failing_qp_solver_does_not_crash_the_loop_and_is_reported(monkeypatch
     assert sol.level("ee").status == "satisfied"  # solved in closed form before the failure
     assert np.all(np.isfinite(sol.x))
     assert any("failed" in note for note in sol.notes)
+
+
+def test_when_the_requested_qp_solver_fails_a_fallback_solves_the_level_and_notes_say_which(
+    monkeypatch,
+):
+    import hqp.qp as qp
+
+    real_call = qp._call
+
+    def osqp_gives_up(P, q, G, h, A, b, solver, spec):  # as at OSQP's iteration cap
+        return None if solver == "osqp" else real_call(P, q, G, h, A, b, solver, spec)
+
+    monkeypatch.setattr(qp, "_call", osqp_gives_up)
+    levels = [
+        hqp.Level(C=np.eye(3), lower=-0.5, upper=0.5, name="limits"),
+        hqp.Level(A=[[1.0, 1.0, 0.0]], b=[2.0], name="ee"),  # needs the limits: QP path
+    ]
+    sol = hqp.solve(levels, solver="osqp")
+    expected = hqp.solve(levels, solver="daqp")
+    np.testing.assert_allclose(sol.x, expected.x, atol=1e-8)
+    np.testing.assert_allclose(sol.x[:2], [0.5, 0.5], atol=1e-8)
+    assert sol.level("ee").solver == "daqp"  # the first fallback
+    assert sol.level("ee").status == "best_effort"
+    assert any("fallback solver(s) {1: 'daqp'}" in note for note in sol.notes), sol.notes
