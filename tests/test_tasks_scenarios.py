@@ -292,6 +292,66 @@ def test_the_humanoid_keeps_its_com_over_the_feet_while_a_hand_reaches_too_far()
     assert support.error(r.state(q)).max() > -0.01  # the CoM sits at the margin
 
 
+def _skiing(stability_first: bool, *, period=4.0, duration=12.0):
+    """The lecture's skiing robot, standing: feet on the skis, a periodic inclination.
+
+    The inclination is the angle of the feet-to-CoM line in the y-z plane; its target
+    ``θ(t) = A(t) sin(2πt / period)`` grows in amplitude from 0.04 to 0.25 rad, past
+    what the support polygon allows. Stack: limits / skis / stability (support
+    polygon) / inclination (CoM ground projection) / posture, or with the two middle
+    tasks swapped. Returns per tick: t, commanded θ, reached θ, support error
+    (signed distance past the margin, m) and the feet's error.
+    """
+    r = robot("humanoid")
+    state = r.state(r.q0)
+    skis = [T.FrameTask(f, state.placement(f), gain=5.0, name=f) for f in r.foot_frames]
+    support = T.SupportPolygonTask.from_state(state, margin=0.02, gain=10.0)
+    feet_mid = np.mean([state.position(f) for f in r.foot_frames], axis=0)
+    c0 = state.com.copy()
+    height = c0[2] - feet_mid[2]
+    inclination = T.ComTask(c0, axes="xy", gain=10.0, name="inclination")
+    middle = [support, inclination] if stability_first else [inclination, support]
+    stack = T.Stack([T.JointLimitsTask(r), skis, *middle, T.PostureTask(r, r.q0, gain=1.0)])
+    ctrl = T.Controller(r, stack, dt=0.01)
+    q, rows = r.q0, []
+    for k in range(round(duration / ctrl.dt)):
+        t = k * ctrl.dt
+        amplitude = 0.04 + 0.21 * t / duration
+        theta = amplitude * np.sin(2 * np.pi * t / period)
+        inclination.set_target(c0 + np.array([0.0, height * np.tan(theta), 0.0]))
+        step = ctrl.step(q)
+        q = step.q
+        s = r.state(q)
+        reached = np.arctan2(s.com[1] - feet_mid[1], s.com[2] - feet_mid[2])
+        feet = max(step.errors[f] for f in r.foot_frames)
+        rows.append((t, theta, reached, support.error(s).max(), feet))
+    edge = support.vertices[:, 1].max() - support.margin
+    return np.array(rows), np.arctan2(edge, height)
+
+
+def test_the_skiing_robot_keeps_its_balance_first_and_leans_only_as_far_as_the_skis_allow():
+    run, limit = _skiing(stability_first=True)
+    t, theta, reached, past_margin, feet = run.T
+    assert past_margin.max() < 2e-4  # CoM inside the (margin) polygon at every tick
+    assert feet.max() < 5e-4  # the skis stay put (m, rad)
+    early = t < 5.0  # amplitude below 0.13 rad: the inclination is tracked
+    assert np.abs(reached - theta)[early].max() < 0.02  # lag of the gain-10 task only
+    last_cycle = t >= 8.0  # commanded peaks of 0.21 and 0.23 rad (t = 9 s, 11 s)
+    assert np.abs(theta[last_cycle]).max() > limit + 0.04
+    # the lean saturates where the CoM meets the polygon's margin, atan(edge / height)
+    assert np.abs(reached[last_cycle]).max() == pytest.approx(limit, abs=3e-3)
+    assert 0.17 < limit < 0.2
+
+
+def test_the_skiing_robot_with_tracking_over_stability_follows_the_lean_and_falls_out():
+    run, limit = _skiing(stability_first=False)
+    t, _, reached, past_margin, feet = run.T
+    last_cycle = t >= 8.0
+    assert np.abs(reached[last_cycle]).max() > limit + 0.04  # it leans as commanded
+    assert past_margin.max() > 0.03  # and the CoM leaves the polygon by centimetres
+    assert feet.max() < 5e-4
+
+
 def test_ik_converges_and_keeps_the_limits_at_every_iterate():
     r = robot("panda")
     rng = np.random.default_rng(12)
