@@ -12,12 +12,19 @@ This layer wraps Pinocchio (kinematics, Jacobians, centre of mass) and coal
     for pair in state.distances([ball], max_distance=0.2):
         pair.distance, pair.normal, pair.jacobian   # J_d = n^T J_o, (nv,)
 
+Off-line planning for robots with few joints (the lecture's path planning in
+configuration space)::
+
+    space = robots.free_space(arm, [ball], resolution=64)   # ES on a grid
+    path = robots.plan_path(space, q_a, q_b)                 # wavefront descent
+
 Units: metres, radians, seconds. Frames: world unless stated. See
-``docs/robots.md``.
+``docs/robots.md`` and ``docs/planning.md``.
 """
 
 from ._data import share_dir as example_robot_data_share
 from ._errors import (
+    ConfigurationInCollisionError,
     InvalidConfigurationError,
     InvalidGeometryError,
     RobotDataNotFoundError,
@@ -36,6 +43,7 @@ from ._loaders import (
     panda,
     planar,
 )
+from .cspace import FreeSpace, PathResult, free_space, plan_path
 from .obstacles import Box, Capsule, Obstacle, Sphere
 from .robot import Robot
 from .state import DistancePair, RobotState
@@ -44,10 +52,13 @@ __all__ = [
     "ROBOTS",
     "Box",
     "Capsule",
+    "ConfigurationInCollisionError",
     "DistancePair",
+    "FreeSpace",
     "InvalidConfigurationError",
     "InvalidGeometryError",
     "Obstacle",
+    "PathResult",
     "Robot",
     "RobotDataNotFoundError",
     "RobotState",
@@ -59,9 +70,11 @@ __all__ = [
     "dual_panda",
     "example_robot_data_share",
     "fit_capsule",
+    "free_space",
     "from_urdf",
     "humanoid",
     "load",
     "panda",
+    "plan_path",
     "planar",
 ]

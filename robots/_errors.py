@@ -2,8 +2,9 @@
 
 Input errors are :class:`hqp.errors.HQPError` subclasses (hence
 :class:`ValueError`), like the rest of hqp. Reading a state after its robot
-has computed a newer one is a programming error, not bad input, and raises
-:class:`StaleStateError` (a :class:`RuntimeError`).
+has computed a newer one (or planning in a free space whose obstacles moved)
+is a programming error, not bad input, and raises :class:`StaleStateError`
+(a :class:`RuntimeError`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,18 @@ class UnknownFrameError(HQPError):
 
 
 class InvalidConfigurationError(HQPError):
-    """A configuration or velocity vector has the wrong size or non-finite entries."""
+    """A configuration or velocity vector has the wrong size or non-finite entries.
+
+    Also: a path's start or goal outside the bounds of the planning grid.
+    """
+
+
+class ConfigurationInCollisionError(InvalidConfigurationError):
+    """A configuration that must be collision-free (a path's start or goal) is in collision.
+
+    Raised by :func:`hqp.robots.plan_path`; the message names the body, the
+    obstacle (or the other body) and the contact point.
+    """
 
 
 class InvalidGeometryError(HQPError):
@@ -36,4 +48,6 @@ class StaleStateError(RuntimeError):
 
     Each robot owns one Pinocchio workspace; :meth:`hqp.robots.Robot.state`
     overwrites it. Use :meth:`hqp.robots.Robot.clone` to hold two live states.
+    Also raised by :func:`hqp.robots.plan_path` for a
+    :class:`~hqp.robots.FreeSpace` whose obstacles moved after it was sampled.
     """

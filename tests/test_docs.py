@@ -18,7 +18,14 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 # Every Markdown file with ```python blocks (checked below: a new one must be added here).
-DOCS = ("README.md", "docs/robots.md", "docs/tasks.md", "docs/theory.md", "docs/demo.md")
+DOCS = (
+    "README.md",
+    "docs/robots.md",
+    "docs/tasks.md",
+    "docs/theory.md",
+    "docs/demo.md",
+    "docs/planning.md",
+)
 
 # Figures the docs state, read from the namespace the blocks leave:
 # expression -> the value the docs give.
@@ -40,6 +47,12 @@ FIGURES = {
     },
     "docs/demo.md": {
         "type(result).__name__": "StepResult",
+    },
+    "docs/planning.md": {
+        "space.shape, round(space.free_fraction, 3)": ((64, 64), 0.698),
+        "path.found, round(path.length, 3), len(path.waypoints)": (True, 4.01, 2),
+        "round(path.joint_waypoints[-1, 0] + 2 * math.pi, 12)": 1.2,  # round through ±π
+        "error < 1e-3, round(closest, 2)": (True, 0.13),  # plan + on-line control reaches B
     },
 }
 
