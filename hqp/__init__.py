@@ -7,11 +7,21 @@ The solver core takes arrays and returns arrays; it knows nothing of robots::
     sol = hqp.solve(levels)              # strict QP cascade, ProxQP
     sol.x, sol.levels[0].residual
 
-Robot models live in :mod:`hqp.robots`, tasks in :mod:`hqp.tasks`.
+Torque-level formulas (operational-space control, virtual forces) are in
+:mod:`hqp.dynamics`. Robot models live in :mod:`hqp.robots`, tasks in :mod:`hqp.tasks`.
 """
 
+from hqp.dynamics import (
+    dynamic_nullspace_projector,
+    dynamically_consistent_pinv,
+    obstacle_torque,
+    operational_space_disturbance,
+    operational_space_torque,
+    virtual_force_torque,
+)
 from hqp.errors import (
     HQPError,
+    InvalidDynamicsError,
     InvalidHierarchyError,
     InvalidLevelError,
     InvalidOptionError,
@@ -35,6 +45,7 @@ __all__ = [
     "DEFAULT_TOLERANCE",
     "OBSTACLE_FORMULAS",
     "HQPError",
+    "InvalidDynamicsError",
     "InvalidHierarchyError",
     "InvalidLevelError",
     "InvalidOptionError",
@@ -46,12 +57,18 @@ __all__ = [
     "UnknownSolverError",
     "__version__",
     "damped_pinv",
+    "dynamic_nullspace_projector",
+    "dynamically_consistent_pinv",
     "installed_solvers",
     "nullspace_basis",
     "nullspace_projector",
+    "obstacle_torque",
     "obstacle_velocity",
+    "operational_space_disturbance",
+    "operational_space_torque",
     "pinv",
     "solve",
     "transition_lambda",
     "transition_projector",
+    "virtual_force_torque",
 ]

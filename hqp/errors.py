@@ -30,3 +30,11 @@ class UnknownSolverError(HQPError):
 
 class InvalidOptionError(HQPError):
     """An option has a bad value or does not apply to the chosen backend."""
+
+
+class InvalidDynamicsError(HQPError):
+    """Dynamics arrays are malformed.
+
+    Wrong shape, NaN/inf entries, or a mass matrix that is not symmetric
+    positive definite (see :mod:`hqp.dynamics`).
+    """

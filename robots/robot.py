@@ -74,12 +74,26 @@ def _limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 class _Workspace:
-    """Per-robot-object scratch: Pinocchio data, coal request/result, transforms."""
+    """Per-robot-object scratch: Pinocchio data, coal request/result, transforms.
 
-    __slots__ = ("data", "generation", "geometry_data", "request", "result", "transforms")
+    ``dynamics_data`` is a second Pinocchio ``Data`` for the dynamics queries
+    of :class:`RobotState` (``crba``, ``nonLinearEffects``, ``aba``, second-order
+    kinematics), so they never overwrite the tick's kinematics in ``data``.
+    """
+
+    __slots__ = (
+        "data",
+        "dynamics_data",
+        "generation",
+        "geometry_data",
+        "request",
+        "result",
+        "transforms",
+    )
 
     def __init__(self, model: pin.Model, collision_model: pin.GeometryModel) -> None:
         self.data = model.createData()
+        self.dynamics_data = model.createData()
         self.geometry_data = pin.GeometryData(collision_model)
         self.request = coal.DistanceRequest()
         self.result = coal.DistanceResult()

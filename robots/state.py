@@ -1,9 +1,13 @@
-"""The per-tick kinematic state of a robot and typed distance results.
+"""The per-tick kinematic state of a robot, its dynamics, and typed distance results.
 
 :meth:`hqp.robots.Robot.state` runs the kinematics once per control tick and
 returns a :class:`RobotState`; every consumer (tasks, constraints, the viewer)
 reads placements, Jacobians, the centre of mass and distances from it without
-recomputing forward kinematics.
+recomputing forward kinematics. Torque-level controllers also read the
+dynamics from it (:meth:`RobotState.mass_matrix`,
+:meth:`RobotState.nonlinear_effects`, :meth:`RobotState.frame_bias_acceleration`,
+:meth:`RobotState.forward_dynamics`), computed by Pinocchio on a second
+``Data`` so the tick's kinematics are never overwritten.
 
 Frames and units: positions in metres in the world frame; Jacobians map the
 velocity ``v`` (nv,) to world-frame quantities unless a ``reference`` says
@@ -14,8 +18,9 @@ Lifetime: a state reads its robot's Pinocchio workspace, which the next
 ``robot.state(...)`` overwrites; from then on every read of the old state
 raises :class:`~hqp.robots.StaleStateError` instead of returning numbers of
 the wrong configuration. Arrays a state returns are copies the caller owns,
-or read-only arrays owned by the state (``q``, ``com``, ``com_jacobian``, the
-fields of a :class:`DistancePair`), so they stay valid after the next tick.
+or read-only arrays owned by the state (``q``, ``com``, ``com_jacobian``,
+``mass_matrix()``, the fields of a :class:`DistancePair`), so they stay valid
+after the next tick.
 """
 
 from __future__ import annotations
@@ -113,6 +118,7 @@ class RobotState:
     """
 
     __slots__ = (
+        "_H",
         "_J",
         "_centres",
         "_com",
@@ -145,6 +151,7 @@ class RobotState:
         self._centres: np.ndarray | None = None
         self._oMg: list[pin.SE3] | None = None
         self._transform_ready: set[int] = set()
+        self._H: np.ndarray | None = None
 
     # ------------------------------------------------------------------ basics
     def _live(self) -> _Workspace:
@@ -245,6 +252,124 @@ class RobotState:
         """Centre-of-mass Jacobian (3, nv), world frame (read-only)."""
         self._live()
         return self._com_jacobian
+
+    # ------------------------------------------------------------------ dynamics
+    # Every query below runs Pinocchio on the workspace's second Data
+    # (``dynamics_data``): the tick's kinematics in :attr:`data` (placements,
+    # Jacobians, the centre of mass) stay as ``robot.state(q)`` left them.
+    def _dynamics_data(self) -> pin.Data:
+        return self._live().dynamics_data
+
+    def _velocity(self, v: Any, what: str = "v") -> np.ndarray:
+        return self._robot._check_velocity(v, what)
+
+    def mass_matrix(self) -> np.ndarray:
+        """Joint-space inertia matrix ``H(q)`` (nv, nv), read-only, computed once per state.
+
+        ``pinocchio.crba`` at :attr:`q` (armature included, as Pinocchio adds
+        it), its upper triangle mirrored so ``H`` is exactly symmetric; it is
+        positive definite. Units: kg·m² for revolute joints, kg for prismatic
+        ones and the base translation (mixed entries kg·m). Kinetic energy is
+        ``½ vᵀ H v``.
+        """
+        if self._H is None:
+            data = self._dynamics_data()
+            M = np.array(pin.crba(self._robot.model, data, self._q), dtype=float)
+            H = np.triu(M) + np.triu(M, 1).T
+            H.setflags(write=False)
+            self._H = H
+        else:
+            self._live()
+        return self._H
+
+    def nonlinear_effects(self, v: Any) -> np.ndarray:
+        """``h(q, v) + g(q)`` (nv,): Coriolis, centrifugal and gravity torques (N·m or N).
+
+        ``pinocchio.nonLinearEffects``: the torque that gives zero joint
+        acceleration at velocity ``v``, i.e. ``H q̈ + h + g = τ`` with ``q̈ = 0``.
+        Gravity is the model's (``model.gravity``, world frame, −9.81 m/s² along z).
+
+        Args:
+            v: Joint velocity (nv,), rad/s or m/s (free-flyer: base frame).
+
+        Raises:
+            InvalidConfigurationError: ``v`` of the wrong size or not finite.
+        """
+        v = self._velocity(v)
+        data = self._dynamics_data()
+        return np.array(pin.nonLinearEffects(self._robot.model, data, self._q, v), dtype=float)
+
+    def gravity_torque(self) -> np.ndarray:
+        """``g(q)`` (nv,), the torque that holds the robot still (N·m or N).
+
+        ``pinocchio.computeGeneralizedGravity``; equals
+        :meth:`nonlinear_effects` at ``v = 0``.
+        """
+        data = self._dynamics_data()
+        return np.array(
+            pin.computeGeneralizedGravity(self._robot.model, data, self._q), dtype=float
+        )
+
+    def frame_bias_acceleration(
+        self, frame: str, v: Any, reference: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED
+    ) -> np.ndarray:
+        """``J̇ q̇`` (6,) of ``frame``: its acceleration at zero joint acceleration.
+
+        Rows ``[linear; angular]`` matching :meth:`jacobian` with the same
+        ``reference``, so that ``d/dt (J v) = J q̈ + J̇ q̇``. Second-order
+        forward kinematics (``pinocchio.forwardKinematics(q, v, 0)``), then:
+
+        - ``LOCAL_WORLD_ALIGNED`` (default): ``getFrameClassicalAcceleration``,
+          the acceleration of the frame origin (m/s²) and the angular
+          acceleration (rad/s²), world axes;
+        - ``LOCAL``, ``WORLD``: ``getFrameAcceleration``, the derivative of the
+          spatial velocity in the frame's axes / at the world origin.
+
+        Args:
+            frame: Frame name.
+            v: Joint velocity (nv,), rad/s or m/s.
+            reference: A ``pinocchio.ReferenceFrame``.
+
+        Raises:
+            UnknownFrameError: Unknown frame.
+            InvalidConfigurationError: ``v`` of the wrong size or not finite.
+            InvalidOptionError: ``reference`` is not a ``pinocchio.ReferenceFrame``.
+        """
+        if reference not in _REFERENCES:
+            raise InvalidOptionError(
+                "frame_bias_acceleration: reference must be pinocchio.LOCAL, WORLD or "
+                f"LOCAL_WORLD_ALIGNED, got {reference!r}"
+            )
+        fid = self._frame(frame)
+        v = self._velocity(v)
+        model, data = self._robot.model, self._dynamics_data()
+        pin.forwardKinematics(model, data, self._q, v, np.zeros(model.nv))
+        if reference == pin.LOCAL_WORLD_ALIGNED:
+            a = pin.getFrameClassicalAcceleration(model, data, fid, reference)
+        else:
+            a = pin.getFrameAcceleration(model, data, fid, reference)
+        return np.array(a.vector, dtype=float)
+
+    def forward_dynamics(self, v: Any, tau: Any) -> np.ndarray:
+        """Joint acceleration ``q̈ = H⁻¹(τ − h − g)`` (nv,), rad/s² or m/s².
+
+        ``pinocchio.aba`` (articulated-body algorithm, no explicit ``H``).
+        External forces enter as a joint torque added to ``tau``
+        (e.g. ``J_oᵀ F_o`` for a force ``F_o`` at a point with linear Jacobian
+        ``J_o``, see :meth:`point_jacobian`).
+
+        Args:
+            v: Joint velocity (nv,), rad/s or m/s.
+            tau: Joint torque (nv,), N·m or N (free-flyer rows: a base wrench,
+                usually zero).
+
+        Raises:
+            InvalidConfigurationError: ``v`` or ``tau`` of the wrong size or not finite.
+        """
+        v = self._velocity(v)
+        tau = self._velocity(tau, "tau")
+        data = self._dynamics_data()
+        return np.array(pin.aba(self._robot.model, data, self._q, v, tau), dtype=float)
 
     # ------------------------------------------------------------------ points
     def _world_jacobian(self) -> np.ndarray:

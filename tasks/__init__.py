@@ -15,12 +15,26 @@ one to convergence::
     for _ in range(300):
         q = ctrl.step(q).q
 
-Formulas beside each class: ``docs/tasks.md``.
+Torque-level control with obstacle avoidance (the lecture's virtual-force and
+impedance schemes): :class:`TorqueController`, :func:`simulate_torque`.
+
+Formulas beside each class: ``docs/tasks.md`` (velocity level) and
+``docs/dynamics.md`` (torque level).
 """
 
 from ._base import InvalidTargetError, Task, TaskRows
 from .com import ComTask, SupportPolygonTask
 from .controller import Controller, ControlOptions, StepResult
+from .dynamics import (
+    TORQUE_SCHEMES,
+    ObstacleForce,
+    ObstacleRepulsion,
+    TorqueController,
+    TorqueOptions,
+    TorqueResult,
+    TorqueTrajectory,
+    simulate_torque,
+)
 from .frame import FrameTask, RelativeFrameTask
 from .ik import IKResult, solve_ik
 from .limits import JointLimitsTask
@@ -29,6 +43,7 @@ from .posture import JointRangeTask, ManipulabilityTask, PostureTask
 from .stack import Stack
 
 __all__ = [
+    "TORQUE_SCHEMES",
     "ComTask",
     "ControlOptions",
     "Controller",
@@ -39,6 +54,8 @@ __all__ = [
     "JointRangeTask",
     "ManipulabilityTask",
     "ObstacleAvoidanceTask",
+    "ObstacleForce",
+    "ObstacleRepulsion",
     "ObstacleTerms",
     "PostureTask",
     "RelativeFrameTask",
@@ -48,5 +65,10 @@ __all__ = [
     "SupportPolygonTask",
     "Task",
     "TaskRows",
+    "TorqueController",
+    "TorqueOptions",
+    "TorqueResult",
+    "TorqueTrajectory",
+    "simulate_torque",
     "solve_ik",
 ]
