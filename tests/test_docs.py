@@ -25,6 +25,7 @@ DOCS = (
     "docs/theory.md",
     "docs/demo.md",
     "docs/planning.md",
+    "docs/dynamics.md",
 )
 
 # Figures the docs state, read from the namespace the blocks leave:
@@ -53,6 +54,12 @@ FIGURES = {
         "path.found, round(path.length, 3), len(path.waypoints)": (True, 4.01, 2),
         "round(path.joint_waypoints[-1, 0] + 2 * math.pi, 12)": 1.2,  # round through ±π
         "error < 1e-3, round(closest, 2)": (True, 0.13),  # plan + on-line control reaches B
+    },
+    "docs/dynamics.md": {
+        "result.torque.shape, round(run.results[0].min_distance, 3)": ((7,), 0.05),
+        # the virtual force pushes the elbow out of the 0.15 m zone; the hand holds its pose
+        "round(min(p.distance for p in robot.state(run.q[-1]).distances([ball])), 3)": 0.157,
+        "run.results[-1].errors['position'] < 1e-5": True,
     },
 }
 
