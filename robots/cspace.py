@@ -518,11 +518,8 @@ def _slacks(space: Any, q: np.ndarray) -> tuple[np.ndarray, float]:
     robot = space.robot
     state = robot.state(q)
     m = np.full(space.reach.shape[0], math.inf)
-    # Only distances are read: a pair in contact has no normal (coal gives 0; state.py
-    # normalises it to NaN), which must not warn here.
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pairs = state.distances(space.obstacles) if space.obstacles else []
-        selfs = state.self_distances() if space._self_rows else []
+    pairs = state.distances(space.obstacles) if space.obstacles else []
+    selfs = state.self_distances() if space._self_rows else []
     for p in reversed(pairs):  # nearest last: it wins
         m[robot.geometry_id(p.body)] = p.distance - space.clearance
     for p in selfs:
@@ -778,9 +775,8 @@ def _check_endpoint(space: FreeSpace, value: Any, what: str) -> np.ndarray:
             )
     q = space.configuration(x)
     state = space.robot.state(q)
-    with np.errstate(invalid="ignore", divide="ignore"):  # distances and points only
-        pairs = state.distances(space.obstacles) if space.obstacles else []
-        selfs = state.self_distances() if space._self_rows else []
+    pairs = state.distances(space.obstacles) if space.obstacles else []
+    selfs = state.self_distances() if space._self_rows else []
     if pairs and pairs[0].distance <= space.clearance:
         p = pairs[0]
         raise ConfigurationInCollisionError(

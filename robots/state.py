@@ -62,7 +62,9 @@ class DistancePair(NamedTuple):
         point: Closest point on ``body`` (3,), world frame.
         other_point: Closest point on ``other`` (3,), world frame.
         normal: Unit vector (3,) from ``other`` towards ``body``, world frame;
-            moving ``point`` along it increases ``distance``.
+            moving ``point`` along it increases ``distance``. Where coal gives
+            none (capsules whose axes cross), the direction from ``other``'s
+            centre to ``body``'s.
         jacobian: Row (nv,) ``d distance / d q = normal^T (J_point - J_other_point)``,
             the lecture's ``J_d = n_o^T J_o``; ``J_other_point`` is zero for an
             obstacle. Multiply by a velocity ``v`` to get the distance rate (m/s).
@@ -86,17 +88,35 @@ class DistancePair(NamedTuple):
     __hash__ = object.__hash__
 
 
-def _stack(triples: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _stack(
+    triples: list[np.ndarray], fallback: list[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Read-only (K, 3) witness points and unit normals from flat ``[p1, p2, n, ...]``.
 
     Normals are flipped to point from ``other`` (coal's o2) to ``body`` (o1).
+    Where coal has no normal (two capsules whose axes cross: both witness points
+    coincide and its normal is zero), the pair's ``fallback`` direction is used
+    (the centre of ``other`` to the centre of ``body``), then world z, so a row is
+    never NaN.
     """
     A = np.array(triples, dtype=float)
     P, Q, N = A[0::3], A[1::3], -A[2::3]
-    N /= np.sqrt((N * N).sum(axis=1))[:, None]
+    norms = np.sqrt((N * N).sum(axis=1))
+    degenerate = norms < _MIN_NORMAL
+    if degenerate.any():
+        F = np.array(fallback, dtype=float)[degenerate]
+        f_norms = np.sqrt((F * F).sum(axis=1))
+        F[f_norms < _MIN_NORMAL] = (0.0, 0.0, 1.0)
+        N[degenerate] = F
+        norms = np.sqrt((N * N).sum(axis=1))
+    N /= norms[:, None]
     for a in (P, Q, N):
         a.setflags(write=False)
     return P, Q, N
+
+
+#: Below this length (m or unitless) a normal from coal is treated as missing.
+_MIN_NORMAL = 1e-12
 
 
 def _check_max_distance(value: Any) -> float:
@@ -533,7 +553,8 @@ class RobotState:
         found_g: list[int] = []
         found_o: list[str] = []
         triples: list[np.ndarray] = []
-        for ob, (tf_o, _), bodies_near in zip(obstacles, snapshots, candidates, strict=True):
+        fallback: list[np.ndarray] = []
+        for ob, (tf_o, centre_o), bodies_near in zip(obstacles, snapshots, candidates, strict=True):
             shape_o = ob.shape
             for g in bodies_near:
                 res.clear()
@@ -545,9 +566,10 @@ class RobotState:
                 found_o.append(ob.name)
                 # res.normal is a view into the reused result: copy it
                 triples += (res.getNearestPoint1(), res.getNearestPoint2(), np.array(res.normal))
+                fallback.append(self._geometry_centres()[g] - centre_o)
         if not found_d:
             return out
-        P, Q, N = _stack(triples)
+        P, Q, N = _stack(triples, fallback)
         rows = self._rows(robot._geom_joint[np.array(found_g, dtype=np.intp)], P, N)
         rows.setflags(write=False)
         P, Q, N, rows = list(P), list(Q), list(N), list(rows)
@@ -613,7 +635,8 @@ class RobotState:
             return out
         a_idx = pairs[found_k, 0]
         b_idx = pairs[found_k, 1]
-        P, Q, N = _stack(triples)
+        c = self._geometry_centres()
+        P, Q, N = _stack(triples, list(c[a_idx] - c[b_idx]))
         rows = self._rows(joints[a_idx], P, N) - self._rows(joints[b_idx], Q, N)
         rows.setflags(write=False)
         P, Q, N, rows = list(P), list(Q), list(N), list(rows)

@@ -296,3 +296,25 @@ def test_distance_results_are_frozen_and_read_only(panda):
         pair.jacobian[0] = 1.0
     assert pair.jacobian.shape == (7,) and pair.other_frame is None
     assert pair.body_frame in panda.frames
+
+
+def test_capsules_whose_axes_cross_get_a_unit_normal_and_a_finite_row_not_nan():
+    # coal returns a zero normal when the segments of two capsules intersect (both
+    # witness points coincide); normalising it gave NaN rows that a solver rejects.
+    arm = robots.load("planar", n=3)
+    q = np.array([0.0, 2 * np.pi / 3, 5 * np.pi / 6])  # link 3 crosses link 1 at x = 0.25
+    (pair,) = arm.state(q).self_distances()
+    assert pair.distance == pytest.approx(-0.1)  # −(r1 + r2): fully crossed
+    np.testing.assert_allclose(pair.point, [0.25, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(pair.other_point, pair.point, atol=1e-12)
+    # the fallback: from link 3's centre (above) to link 1's centre, i.e. −y
+    np.testing.assert_allclose(pair.normal, [0.0, -1.0, 0.0], atol=1e-12)
+    assert np.all(np.isfinite(pair.jacobian))
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(-np.pi, np.pi, (2000, 3)):  # 6 of these cross
+        for p in arm.state(q).self_distances():
+            assert np.linalg.norm(p.normal) == pytest.approx(1.0, abs=1e-12), q
+            assert np.all(np.isfinite(p.jacobian)), q
+    sphere = robots.Sphere(0.05, position=[0.25, 0.0, 0.0])  # centred on link 1's axis
+    for p in arm.state(np.zeros(3)).distances([sphere]):
+        assert np.linalg.norm(p.normal) == pytest.approx(1.0, abs=1e-12)
