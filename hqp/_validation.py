@@ -7,9 +7,12 @@ message naming where the bad value is.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
+
+from hqp.errors import InvalidOptionError
 
 
 def _first_bad(a: np.ndarray, *, allow_inf: bool) -> tuple[int, ...] | None:
@@ -86,3 +89,18 @@ def as_vector(
         kind = "NaN" if allow_inf else "non-finite"
         raise error(f"{what} has a {kind} entry {a[bad]} at index {bad[0]}")
     return a
+
+
+def check_damping(damping: Any) -> float:
+    """A damping factor λ: a finite number ≥ 0.
+
+    Raises:
+        InvalidOptionError: If ``damping`` is not a number, not finite or negative.
+    """
+    try:
+        lam = float(damping)
+    except (TypeError, ValueError):
+        raise InvalidOptionError(f"damping must be a finite number ≥ 0, got {damping!r}") from None
+    if not (math.isfinite(lam) and lam >= 0):
+        raise InvalidOptionError(f"damping must be a finite number ≥ 0, got {damping}")
+    return lam

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from hqp._validation import as_matrix, as_vector
+from hqp._validation import as_matrix, as_vector, check_damping
 from hqp.errors import InvalidDynamicsError, InvalidOptionError
 from hqp.linalg import ATOL, RTOL, damped_pinv
 
@@ -91,17 +91,6 @@ def _jacobian(J: Any, n: int, what: str = "J") -> np.ndarray:
 def _vector(x: Any, size: int, what: str) -> np.ndarray:
     """``x`` as a finite (size,) vector."""
     return as_vector(x, what, error=InvalidDynamicsError, size=size)
-
-
-def _damping(damping: Any) -> float:
-    """A finite λ ≥ 0."""
-    try:
-        lam = float(damping)
-    except (TypeError, ValueError):
-        raise InvalidOptionError(f"damping must be a number, got {damping!r}") from None
-    if not (math.isfinite(lam) and lam >= 0.0):
-        raise InvalidOptionError(f"damping must be a finite number ≥ 0, got {damping!r}")
-    return lam
 
 
 def gain_matrix(K: Any, m: int, what: str) -> np.ndarray:
@@ -178,7 +167,7 @@ def dynamically_consistent_pinv(
     """
     H, L = _mass_factor(H)
     J = _jacobian(J, H.shape[0])
-    return _weighted_pinv(J, L, _damping(damping), atol, rtol)
+    return _weighted_pinv(J, L, check_damping(damping), atol, rtol)
 
 
 def dynamic_nullspace_projector(
@@ -205,7 +194,7 @@ def dynamic_nullspace_projector(
     """
     H, L = _mass_factor(H)
     J = _jacobian(J, H.shape[0])
-    J_bar = _weighted_pinv(J, L, _damping(damping), atol, rtol)
+    J_bar = _weighted_pinv(J, L, check_damping(damping), atol, rtol)
     return np.eye(H.shape[0]) - J_bar @ J
 
 
@@ -272,7 +261,7 @@ def operational_space_torque(
         phi_dd = np.zeros(n) if phi_dd is None else _vector(phi_dd, n, "phi_dd")
         e_n_dot = np.zeros(n) if e_n_dot is None else _vector(e_n_dot, n, "e_n_dot")
         Kn = gain_matrix(K_n, n, "K_n")
-    J_bar = _weighted_pinv(J, L, _damping(damping), ATOL, RTOL)
+    J_bar = _weighted_pinv(J, L, check_damping(damping), ATOL, RTOL)
     qdd = J_bar @ (xdd_d + Kv @ e_dot + Kp @ e - Jdot_qdot)
     if null:
         N_bar = np.eye(n) - J_bar @ J

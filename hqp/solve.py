@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from hqp._validation import check_damping
 from hqp.backends._equality import INEQUALITY_NOTE, solve_with_active_set
 from hqp.backends.augmented import augmented
 from hqp.backends.cascade import solve_cascade
@@ -112,7 +113,7 @@ def solve(
     notes: list[str] = []
     if backend == "hqp":
         qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
-        lam = 0.0 if damping is None else _check_damping(damping)
+        lam = 0.0 if damping is None else check_damping(damping)
         t0 = time.perf_counter()
         cascade = solve_cascade(levels, solver=qp_solver, damping=lam)
         elapsed = time.perf_counter() - t0
@@ -163,16 +164,6 @@ def solve(
     return Solution(x, results, backend, None, elapsed, tolerance, tuple(notes))
 
 
-def _check_damping(damping: Any) -> float:
-    try:
-        lam = float(damping)
-    except (TypeError, ValueError):
-        raise InvalidOptionError(f"damping must be a finite number ≥ 0, got {damping!r}") from None
-    if not (math.isfinite(lam) and lam >= 0):
-        raise InvalidOptionError(f"damping must be a finite number ≥ 0, got {damping}")
-    return lam
-
-
 def _check_levels(levels: Any) -> tuple[Level, ...]:
     if isinstance(levels, Level):
         raise InvalidHierarchyError("levels must be a sequence of Level, got a single Level")
@@ -213,7 +204,7 @@ def _projector_method(
         return augmented
     if backend == "extended":
         return extended
-    lam = DEFAULT_DAMPING if damping is None else _check_damping(damping)
+    lam = DEFAULT_DAMPING if damping is None else check_damping(damping)
     if backend == "dls_extended":
         return lambda tasks: dls_extended(tasks, damping=lam)
     if priority_weights is None:

@@ -63,10 +63,9 @@ from hqp.errors import InvalidOptionError
 from ._errors import (
     ConfigurationInCollisionError,
     InvalidConfigurationError,
-    InvalidGeometryError,
     StaleStateError,
 )
-from .obstacles import Obstacle
+from .obstacles import Obstacle, check_obstacles
 from .robot import Robot
 
 __all__ = ["FreeSpace", "PathResult", "free_space", "plan_path"]
@@ -322,14 +321,7 @@ class PathResult:
 def _check_obstacles(obstacles: Obstacle | Sequence[Obstacle]) -> tuple[Obstacle, ...]:
     if isinstance(obstacles, Obstacle):
         return (obstacles,)
-    out = tuple(obstacles)
-    for i, ob in enumerate(out):
-        if not isinstance(ob, Obstacle):
-            raise InvalidGeometryError(
-                f"free_space: obstacles[{i}] is a {type(ob).__name__}, expected an "
-                "hqp.robots obstacle (Sphere, Box or Capsule)"
-            )
-    return out
+    return check_obstacles(obstacles, "free_space")
 
 
 def _planned_joints(robot: Robot, joints: Sequence[str] | None) -> list[int]:

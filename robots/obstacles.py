@@ -287,3 +287,26 @@ class Capsule(Obstacle):
 
     def _describe(self) -> str:
         return f"radius={self.radius}, length={self.length}"
+
+
+def check_obstacles(
+    obstacles: Any, owner: str, *, error: type[ValueError] = InvalidGeometryError
+) -> tuple[Obstacle, ...]:
+    """``obstacles`` as a tuple, each entry checked to be an :class:`Obstacle`.
+
+    Args:
+        obstacles: An iterable of obstacles.
+        owner: Who asks, for the message (``"distances"``, ``"task 'obstacles'"``).
+        error: The exception class to raise (a :class:`ValueError` subclass).
+
+    Raises:
+        error: Naming the first entry that is not an obstacle and its type.
+    """
+    out = tuple(obstacles)
+    for i, ob in enumerate(out):
+        if not isinstance(ob, Obstacle):
+            raise error(
+                f"{owner}: obstacles[{i}] is a {type(ob).__name__}, not an "
+                "hqp.robots.Obstacle (Sphere, Box or Capsule)"
+            )
+    return out

@@ -38,7 +38,7 @@ from hqp._validation import as_vector
 from hqp.errors import InvalidOptionError
 
 from ._errors import InvalidGeometryError, StaleStateError
-from .obstacles import Obstacle
+from .obstacles import Obstacle, check_obstacles
 
 if TYPE_CHECKING:
     from .robot import Robot, _Workspace
@@ -520,13 +520,7 @@ class RobotState:
         """
         if isinstance(obstacles, Obstacle):
             obstacles = [obstacles]
-        obstacles = list(obstacles)
-        for i, ob in enumerate(obstacles):
-            if not isinstance(ob, Obstacle):
-                raise InvalidGeometryError(
-                    f"distances: obstacles[{i}] is a {type(ob).__name__}, expected an "
-                    "hqp.robots obstacle (Sphere, Box or Capsule)"
-                )
+        obstacles = check_obstacles(obstacles, "distances")
         md = _check_max_distance(max_distance)
         idx = self._bodies(bodies)
         ws = self._live()

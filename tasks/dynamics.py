@@ -59,6 +59,7 @@ from hqp._validation import as_vector
 from hqp.dynamics import gain_matrix
 from hqp.errors import InvalidOptionError
 from hqp.robots import DistancePair, InvalidConfigurationError, Obstacle, Robot, RobotState
+from hqp.robots.obstacles import check_obstacles
 
 from ._base import InvalidTargetError, check_dt
 from .frame import as_se3
@@ -148,14 +149,7 @@ class ObstacleRepulsion:
 
     def set_obstacles(self, obstacles: Sequence[Obstacle]) -> None:
         """Replace the obstacles (each must be an :class:`hqp.robots.Obstacle`)."""
-        obstacles = tuple(obstacles)
-        for i, ob in enumerate(obstacles):
-            if not isinstance(ob, Obstacle):
-                raise InvalidOptionError(
-                    f"ObstacleRepulsion: obstacles[{i}] is a {type(ob).__name__}, "
-                    "not an hqp.robots.Obstacle"
-                )
-        self.obstacles = obstacles
+        self.obstacles = check_obstacles(obstacles, "ObstacleRepulsion", error=InvalidOptionError)
 
     def validate(self, robot: Robot) -> None:
         """The body names must be collision geometries of ``robot`` (UnknownFrameError)."""

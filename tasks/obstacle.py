@@ -28,6 +28,7 @@ import numpy as np
 
 from hqp.errors import InvalidOptionError
 from hqp.robots import DistancePair, Obstacle, RobotState
+from hqp.robots.obstacles import check_obstacles
 
 from ._base import Task, TaskRows
 
@@ -198,14 +199,7 @@ class ObstacleAvoidanceTask(_CollisionTask):
 
     def set_obstacles(self, obstacles: Sequence[Obstacle]) -> None:
         """Replace the obstacles (each must be an :class:`hqp.robots.Obstacle`)."""
-        obstacles = tuple(obstacles)
-        for i, ob in enumerate(obstacles):
-            if not isinstance(ob, Obstacle):
-                raise InvalidOptionError(
-                    f"task {self.name!r}: obstacles[{i}] is a {type(ob).__name__}, "
-                    "not an hqp.robots.Obstacle"
-                )
-        self.obstacles = obstacles
+        self.obstacles = check_obstacles(obstacles, f"task {self.name!r}", error=InvalidOptionError)
         self._cache = (None, [])
 
     def _query(self, state: RobotState) -> list[DistancePair]:
