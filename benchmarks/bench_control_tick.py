@@ -28,7 +28,7 @@ import pinocchio as pin
 from _timing import summary
 
 import hqp
-from hqp import robots
+from hqp import control, robots
 from hqp import tasks as T
 
 CONFIGS = [("hqp", {"solver": s}) for s in ("proxqp", "daqp", "quadprog", "osqp")] + [
@@ -56,11 +56,11 @@ def panda_tick_times(ticks: int, *, obstacles: bool, backend: str, **options) ->
         for i, g in enumerate(("panda_link3_0", "panda_link5_0", "panda_link7_0"))
     ]
     ee = T.FrameTask(r.ee_frame, home, gain=5.0, name="ee")
-    levels = [T.JointLimitsTask(r)]
+    levels = [T.JointLimit(r)]
     if obstacles:
-        levels.append(T.ObstacleAvoidanceTask(balls, d_safe=0.03, d_influence=0.2))
+        levels.append(T.ObstacleLimit(balls, d_safe=0.03, d_influence=0.2))
     levels += [ee, T.PostureTask(r, r.q0, gain=0.5)]
-    ctrl = T.Controller(r, T.Stack(levels), dt=0.01, backend=backend, **options)
+    ctrl = control.Controller(r, T.Stack(levels), dt=0.01, backend=backend, **options)
     q = r.q0
     out = np.empty(ticks)
     for k in range(-100, ticks):
@@ -101,11 +101,11 @@ def humanoid_tick_times(ticks: int, *, backend: str, **options) -> np.ndarray:
     r = robots.load("humanoid")
     state = r.state(r.q0)
     feet = [T.FrameTask(f, state.placement(f), gain=5.0, name=f) for f in r.foot_frames]
-    support = T.SupportPolygonTask.from_state(state, margin=0.03)
+    support = T.SupportPolygonLimit.from_state(state, margin=0.03)
     hand_home = state.position(r.hand_frames[0])
     hand = T.FrameTask(r.hand_frames[0], hand_home, mode="position", gain=2.0, name="hand")
-    stack = T.Stack([T.JointLimitsTask(r), support, feet, hand, T.PostureTask(r, r.q0, gain=1.0)])
-    ctrl = T.Controller(r, stack, dt=0.01, backend=backend, **options)
+    stack = T.Stack([T.JointLimit(r), support, feet, hand, T.PostureTask(r, r.q0, gain=1.0)])
+    ctrl = control.Controller(r, stack, dt=0.01, backend=backend, **options)
     q = r.q0
     out = np.empty(ticks)
     for k in range(-100, ticks):

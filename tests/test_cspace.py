@@ -1,4 +1,4 @@
-"""Off-line planning in configuration space (hqp.robots.free_space / plan_path).
+"""Off-line planning in configuration space (planning.free_space / plan_path).
 
 The lecture's 2-link planar arm (links 0.5 m, capsules of radius 0.05 m, no
 joint limits: CS = [-pi, pi] x [-pi, pi], a torus) and a ball of radius 0.1 m
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import hqp.tasks as T
-from hqp import robots
+from hqp import control, planning, robots
 from hqp.errors import InvalidOptionError
 
 A = np.array([-1.2, 0.5])
@@ -42,12 +42,12 @@ def ball():
 
 @pytest.fixture(scope="module")
 def space(arm, ball):
-    return robots.free_space(arm, [ball], resolution=64, clearance=CLEARANCE)
+    return planning.free_space(arm, [ball], resolution=64, clearance=CLEARANCE)
 
 
 @pytest.fixture(scope="module")
 def path(space):
-    return robots.plan_path(space, A, B)
+    return planning.plan_path(space, A, B)
 
 
 def _direct_min_distance(robot, q, obstacles):
@@ -139,7 +139,7 @@ def test_the_margin_at_a_cell_centre_bounds_the_margin_anywhere_in_the_cell_by_t
 
 def test_the_callers_state_stays_valid_while_the_space_is_sampled(arm, ball):
     state = arm.state(A)
-    robots.free_space(arm, [ball], resolution=8)
+    planning.free_space(arm, [ball], resolution=8)
     assert state.distances([ball])[0].distance > 0.0  # not stale: sampling ran on a clone
 
 
@@ -161,7 +161,7 @@ def test_every_densely_interpolated_point_of_the_path_keeps_the_clearance(arm, b
     d = _dense_min_distance(arm, path.waypoints, [ball])
     assert d > CLEARANCE
     assert d == pytest.approx(0.130, abs=2e-3)
-    grid = robots.plan_path(space, A, B, smooth=False)
+    grid = planning.plan_path(space, A, B, smooth=False)
     assert len(grid.waypoints) == grid.cells + 2 == 40
     assert grid.length == pytest.approx(path.grid_length)
     assert _dense_min_distance(arm, grid.waypoints, [ball]) > CLEARANCE
@@ -184,20 +184,20 @@ def test_the_potential_is_a_navigation_function_without_local_minima(space, path
 def test_wrap_around_is_used_when_it_is_shorter(arm):
     far_ball = robots.Sphere(0.1, position=[0.8, 0.0, 0.0], name="far")  # only link 2 meets it
     a, b = np.array([2.8, 0.0]), np.array([-2.8, 0.0])
-    wrapped = robots.plan_path(robots.free_space(arm, [far_ball], resolution=48), a, b)
+    wrapped = planning.plan_path(planning.free_space(arm, [far_ball], resolution=48), a, b)
     assert wrapped.found
     assert wrapped.length == pytest.approx(2 * math.pi - 5.6, abs=1e-9)  # 0.683 rad across pi
     assert wrapped.joint_waypoints[-1, 0] == pytest.approx(-2.8 + 2 * math.pi)
-    flat = robots.free_space(arm, [far_ball], resolution=48, wrap=False)
+    flat = planning.free_space(arm, [far_ball], resolution=48, wrap=False)
     assert flat.wrap == (False, False)
-    straight = robots.plan_path(flat, a, b)
+    straight = planning.plan_path(flat, a, b)
     assert straight.found and straight.length > 5.6  # through q1 = 0, around the ball's blob
     assert np.all(np.abs(straight.joint_waypoints) <= math.pi)
 
 
 def test_without_wrap_around_the_band_of_the_near_ball_leaves_no_way_and_says_why(arm, ball):
-    flat = robots.free_space(arm, [ball], resolution=32, clearance=CLEARANCE, wrap=False)
-    result = robots.plan_path(flat, A, B)
+    flat = planning.free_space(arm, [ball], resolution=32, clearance=CLEARANCE, wrap=False)
+    result = planning.plan_path(flat, A, B)
     assert not result.found
     assert "not connected" in result.reason
     assert result.waypoints.shape == (0, 2) and result.length == math.inf
@@ -210,24 +210,24 @@ def test_a_goal_enclosed_by_c_obstacles_gives_found_false_with_a_reason(arm):
         robots.Sphere(0.1, position=[0.0, 0.3, 0.0], name="up"),
         robots.Sphere(0.1, position=[0.0, -0.3, 0.0], name="down"),
     ]
-    enclosed = robots.free_space(arm, walls, resolution=48)
+    enclosed = planning.free_space(arm, walls, resolution=48)
     assert enclosed.free_fraction == pytest.approx(0.576, abs=0.001)
-    result = robots.plan_path(enclosed, [0.0, 0.0], [math.pi, 0.0])
+    result = planning.plan_path(enclosed, [0.0, 0.0], [math.pi, 0.0])
     assert not result.found and result.cells == 0
     assert "not connected" in result.reason and "enclose" in result.reason
     assert np.isinf(result.potential[enclosed.cell([0.0, 0.0])])
-    inside = robots.plan_path(enclosed, [0.0, 0.0], [0.5, 1.0])  # same half: fine
+    inside = planning.plan_path(enclosed, [0.0, 0.0], [0.5, 1.0])  # same half: fine
     assert inside.found
 
 
 def test_three_joints_plan_on_a_coarse_grid_and_the_path_avoids_the_ball(arm):
     arm3 = robots.load("planar", n=3, link_length=0.4)
     ball = robots.Sphere(0.1, position=[0.3, 0.0, 0.0], name="ball")
-    space3 = robots.free_space(arm3, [ball], resolution=20, clearance=0.02)
+    space3 = planning.free_space(arm3, [ball], resolution=20, clearance=0.02)
     assert space3.shape == (20, 20, 20)
     assert space3.constraints == ("link1_0", "link2_0", "link3_0", "link1_0|link3_0")
     a, b = np.array([-1.2, 0.3, 0.3]), np.array([1.2, -0.3, -0.3])
-    result = robots.plan_path(space3, a, b)
+    result = planning.plan_path(space3, a, b)
     assert result.found
     assert result.joint_waypoints[-1, 0] == pytest.approx(1.2 - 2 * math.pi)
     d, d_self = _dense_min_distance(arm3, result.waypoints, [ball], self_pairs=True)
@@ -240,25 +240,25 @@ def test_planning_one_joint_keeps_the_others_at_the_reference_and_accepts_full_c
     arm, ball
 ):
     reference = np.array([0.0, 0.4])
-    line = robots.free_space(
+    line = planning.free_space(
         arm, [ball], joints=["joint1"], resolution=90, clearance=CLEARANCE, reference=reference
     )
     assert line.shape == (90,)
-    result = robots.plan_path(line, [-1.2, 0.4], [1.2, 0.4])  # full q: joint2 = reference
+    result = planning.plan_path(line, [-1.2, 0.4], [1.2, 0.4])  # full q: joint2 = reference
     assert result.found
     np.testing.assert_array_equal(result.waypoints[:, 1], 0.4)
     assert result.length == pytest.approx(2 * math.pi - 2.4)
     with pytest.raises(robots.InvalidConfigurationError, match="joint 1 is not planned"):
-        robots.plan_path(line, [-1.2, 0.0], [1.2, 0.4])
+        planning.plan_path(line, [-1.2, 0.0], [1.2, 0.4])
 
 
 # ---------------------------------------------------------------------- bad inputs
 def test_a_start_in_collision_raises_naming_the_body_the_obstacle_and_the_point(space):
     before = space.free.copy()
     with pytest.raises(robots.ConfigurationInCollisionError, match=r"start .*link1_0.*ball"):
-        robots.plan_path(space, [0.0, 0.0], B)
+        planning.plan_path(space, [0.0, 0.0], B)
     with pytest.raises(ValueError, match=r"goal .* in collision"):
-        robots.plan_path(space, A, [0.1, 0.3])
+        planning.plan_path(space, A, [0.1, 0.3])
     np.testing.assert_array_equal(space.free, before)
 
 
@@ -274,23 +274,23 @@ def test_a_start_in_collision_raises_naming_the_body_the_obstacle_and_the_point(
 )
 def test_malformed_starts_and_goals_raise_invalid_configuration_errors(space, start, goal, match):
     with pytest.raises(robots.InvalidConfigurationError, match=match):
-        robots.plan_path(space, start, goal)
+        planning.plan_path(space, start, goal)
 
 
 def test_a_goal_outside_the_bounds_of_a_limited_joint_raises_naming_the_joint(ball):
     limited = robots.load("planar", n=2, joint_limit=2.5)
-    grid = robots.free_space(limited, [ball], resolution=16)
+    grid = planning.free_space(limited, [ball], resolution=16)
     assert grid.wrap == (False, False) and grid.bounds[0] == (-2.5, 2.5)
     with pytest.raises(robots.InvalidConfigurationError, match=r"goal joint1 = 2.6.*\[-2.5, 2.5\]"):
-        robots.plan_path(grid, [-1.2, 0.5], [2.6, 0.0])
+        planning.plan_path(grid, [-1.2, 0.5], [2.6, 0.0])
 
 
 def test_a_space_whose_obstacle_moved_is_refused(arm):
     moving = robots.Sphere(0.1, position=[0.3, 0.0, 0.0], name="moving")
-    grid = robots.free_space(arm, [moving], resolution=8)
+    grid = planning.free_space(arm, [moving], resolution=8)
     moving.position = [0.3, 0.5, 0.0]
     with pytest.raises(robots.StaleStateError, match="'moving' moved"):
-        robots.plan_path(grid, A, B)
+        planning.plan_path(grid, A, B)
 
 
 @pytest.mark.parametrize(
@@ -308,15 +308,15 @@ def test_a_space_whose_obstacle_moved_is_refused(arm):
 )
 def test_bad_grid_options_raise_invalid_option_errors(arm, ball, options, match):
     with pytest.raises(InvalidOptionError, match=match):
-        robots.free_space(arm, [ball], **options)
+        planning.free_space(arm, [ball], **options)
 
 
 # ---------------------------------------------------------------------- why off-line
 def _run(arm, ball, target_at, *, start, ticks):
     """Controller: obstacle task above a posture task whose target is ``target_at(t)``."""
     posture = T.PostureTask(arm, start, gain=2.0, name="posture")
-    avoid = T.ObstacleAvoidanceTask([ball], d_safe=0.05, d_influence=0.25, gain=0.5)
-    ctrl = T.Controller(arm, T.Stack([avoid, posture]), dt=0.01)
+    avoid = T.ObstacleLimit([ball], d_safe=0.05, d_influence=0.25, gain=0.5)
+    ctrl = control.Controller(arm, T.Stack([avoid, posture]), dt=0.01)
     q, closest = np.array(start), math.inf
     for k in range(ticks):
         posture.set_target(target_at(k * 0.01))

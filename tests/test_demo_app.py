@@ -151,7 +151,7 @@ def test_the_humanoid_hand_stops_short_to_keep_the_com_inside_unless_tracking_is
 
     result, _ = run(app, 300)  # balance over tracking (the default)
     state = app.state()
-    assert app.scene.support.error_norm(state) < 1e-4  # CoM inside the polygon, with margin
+    assert app.scene.support.violation(state) < 1e-4  # CoM inside the polygon, with margin
     assert result.errors["tracking"] > 0.1  # ... so the hand stops more than 10 cm short
     for foot, p in start.items():
         assert np.linalg.norm(state.position(foot) - p) < 1e-3
@@ -160,7 +160,7 @@ def test_the_humanoid_hand_stops_short_to_keep_the_com_inside_unless_tracking_is
     result, _ = run(app, 350)
     state = app.state()
     assert result.errors["tracking"] < 2e-3
-    assert app.scene.support.error_norm(state) > 0.05  # the CoM left the polygon
+    assert app.scene.support.violation(state) > 0.05  # the CoM left the polygon
     assert app._support_nodes["outside"] is True  # drawn red
     for foot, p in start.items():
         assert np.linalg.norm(state.position(foot) - p) < 1e-3

@@ -15,7 +15,7 @@ import pytest
 from _robot_fixtures import interior_configuration
 
 import hqp
-from hqp import robots, tasks
+from hqp import control, robots, tasks
 from hqp.errors import InvalidDynamicsError, InvalidOptionError
 
 SEEDS = range(5)
@@ -42,7 +42,7 @@ def test_j_times_the_dynamically_consistent_inverse_is_the_identity_on_the_panda
     q, _, _ = random_state(panda, seed)
     state = panda.state(q)
     J, H = state.jacobian(panda.ee_frame), state.mass_matrix()
-    J_bar = hqp.dynamically_consistent_pinv(J, H)
+    J_bar = hqp.formulas.dynamically_consistent_pinv(J, H)
     np.testing.assert_allclose(J @ J_bar, np.eye(6), atol=1e-9)
     # The textbook formula H⁻¹Jᵀ(J H⁻¹ Jᵀ)⁻¹, formed explicitly here only as the oracle.
     HiJt = np.linalg.solve(H, J.T)
@@ -54,12 +54,12 @@ def test_a_virtual_force_torque_does_not_accelerate_the_end_effector(panda, seed
     q, v, rng = random_state(panda, seed)
     state = panda.state(q)
     J, H = state.jacobian(panda.ee_frame), state.mass_matrix()
-    N_bar = hqp.dynamic_nullspace_projector(J, H)
+    N_bar = hqp.formulas.dynamic_nullspace_projector(J, H)
     # Three arbitrary forces at points on the arm, through their linear Jacobians.
     J_o = [state.point_jacobian(f, state.position(f)) for f in ("panda_link3", "panda_link4")]
     J_o.append(state.jacobian("panda_link5")[:3])
     F_o = [rng.normal(scale=20.0, size=3) for _ in J_o]
-    tau_F = hqp.virtual_force_torque(N_bar, J_o, F_o)
+    tau_F = hqp.formulas.virtual_force_torque(N_bar, J_o, F_o)
     assert np.linalg.norm(tau_F) > 0.1
     # J H⁻¹ N̄ᵀ τ = 0 ...
     assert np.abs(J @ np.linalg.solve(H, tau_F)).max() < 1e-9
@@ -77,9 +77,11 @@ def test_the_virtual_force_torque_is_n_transpose_times_the_sum_of_jo_transpose_f
     J1, J2 = rng.normal(size=(3, 4)), rng.normal(size=(1, 4))
     F1, F2 = rng.normal(size=3), rng.normal(size=1)
     expected = N.T @ (J1.T @ F1 + J2.T @ F2)
-    np.testing.assert_allclose(hqp.virtual_force_torque(N, [J1, J2], [F1, F2]), expected)
-    np.testing.assert_allclose(hqp.obstacle_torque([J1, J2], [F1, F2]), J1.T @ F1 + J2.T @ F2)
-    np.testing.assert_array_equal(hqp.virtual_force_torque(N, [], []), np.zeros(4))
+    np.testing.assert_allclose(hqp.formulas.virtual_force_torque(N, [J1, J2], [F1, F2]), expected)
+    np.testing.assert_allclose(
+        hqp.formulas.obstacle_torque([J1, J2], [F1, F2]), J1.T @ F1 + J2.T @ F2
+    )
+    np.testing.assert_array_equal(hqp.formulas.virtual_force_torque(N, [], []), np.zeros(4))
 
 
 def test_a_singular_jacobian_gives_a_bounded_generalised_inverse_and_damping_shrinks_it():
@@ -88,12 +90,12 @@ def test_a_singular_jacobian_gives_a_bounded_generalised_inverse_and_damping_shr
     H = A @ A.T + 5 * np.eye(5)
     J = rng.normal(size=(3, 5))
     J[2] = J[0]  # rank 2
-    J_bar = hqp.dynamically_consistent_pinv(J, H)
+    J_bar = hqp.formulas.dynamically_consistent_pinv(J, H)
     assert np.abs(J_bar).max() < 10.0
     np.testing.assert_allclose(J @ J_bar @ J, J, atol=1e-9)  # still a generalised inverse
-    N_bar = hqp.dynamic_nullspace_projector(J, H)
+    N_bar = hqp.formulas.dynamic_nullspace_projector(J, H)
     assert np.abs(J @ np.linalg.solve(H, N_bar.T)).max() < 1e-9
-    damped = hqp.dynamically_consistent_pinv(J, H, damping=0.5)
+    damped = hqp.formulas.dynamically_consistent_pinv(J, H, damping=0.5)
     assert np.linalg.norm(damped, 2) < np.linalg.norm(J_bar, 2)
 
 
@@ -107,11 +109,11 @@ def test_the_operational_space_torque_is_the_lecture_formula():
     J_bar = np.linalg.solve(H, J.T) @ np.linalg.inv(J @ np.linalg.solve(H, J.T))
     N_bar = np.eye(4) - J_bar @ J
     task = xdd + 3.0 * e_dot + 9.0 * e - Jdq
-    tau = hqp.operational_space_torque(
+    tau = hqp.formulas.operational_space_torque(
         J, H, nle, e=e, e_dot=e_dot, Jdot_qdot=Jdq, xdd_d=xdd, K_p=9.0, K_v=3.0
     )
     np.testing.assert_allclose(tau, H @ J_bar @ task + nle, rtol=1e-10)
-    tau_n = hqp.operational_space_torque(
+    tau_n = hqp.formulas.operational_space_torque(
         J, H, nle, e=e, e_dot=e_dot, Jdot_qdot=Jdq, xdd_d=xdd, K_p=[9.0, 9.0], K_v=3.0,
         phi_dd=phi, e_n_dot=e_n, K_n=2.0,
     )  # fmt: skip
@@ -121,34 +123,34 @@ def test_the_operational_space_torque_is_the_lecture_formula():
 def test_malformed_dynamics_arrays_are_rejected_with_the_argument_named():
     H, J = np.eye(3), np.ones((2, 3))
     with pytest.raises(InvalidDynamicsError, match=r"H \(mass matrix\) is not symmetric"):
-        hqp.dynamically_consistent_pinv(J, [[1, 0.5, 0], [0, 1, 0], [0, 0, 1]])
+        hqp.formulas.dynamically_consistent_pinv(J, [[1, 0.5, 0], [0, 1, 0], [0, 0, 1]])
     with pytest.raises(
         InvalidDynamicsError, match=r"not positive definite \(smallest eigenvalue -1"
     ):
-        hqp.dynamic_nullspace_projector(J, np.diag([1.0, -1.0, 1.0]))
+        hqp.formulas.dynamic_nullspace_projector(J, np.diag([1.0, -1.0, 1.0]))
     with pytest.raises(InvalidDynamicsError, match="J has 2 columns, expected 3"):
-        hqp.dynamically_consistent_pinv(np.ones((2, 2)), H)
+        hqp.formulas.dynamically_consistent_pinv(np.ones((2, 2)), H)
     with pytest.raises(InvalidDynamicsError, match=r"H \(mass matrix\) must be square"):
-        hqp.dynamically_consistent_pinv(J, np.ones((3, 2)))
+        hqp.formulas.dynamically_consistent_pinv(J, np.ones((3, 2)))
     with pytest.raises(InvalidDynamicsError, match="J has a non-finite entry nan"):
-        hqp.dynamically_consistent_pinv([[1, math.nan, 0]], H)
+        hqp.formulas.dynamically_consistent_pinv([[1, math.nan, 0]], H)
     kw = {"e": [0, 0], "e_dot": [0, 0], "Jdot_qdot": [0, 0]}
     with pytest.raises(InvalidDynamicsError, match=r"nle \(h \+ g\) has length 2, expected 3"):
-        hqp.operational_space_torque(J, H, [0, 0], **kw)
+        hqp.formulas.operational_space_torque(J, H, [0, 0], **kw)
     with pytest.raises(InvalidDynamicsError, match="e_dot has length 3, expected 2"):
-        hqp.operational_space_torque(J, H, np.zeros(3), **{**kw, "e_dot": [0, 0, 0]})
+        hqp.formulas.operational_space_torque(J, H, np.zeros(3), **{**kw, "e_dot": [0, 0, 0]})
     with pytest.raises(InvalidOptionError, match="K_p must be ≥ 0"):
-        hqp.operational_space_torque(J, H, np.zeros(3), K_p=-1.0, **kw)
+        hqp.formulas.operational_space_torque(J, H, np.zeros(3), K_p=-1.0, **kw)
     with pytest.raises(InvalidOptionError, match=r"K_v must be a scalar, \(2,\) or \(2, 2\)"):
-        hqp.operational_space_torque(J, H, np.zeros(3), K_v=[1, 2, 3], **kw)
-    with pytest.raises(InvalidOptionError, match="damping must be a finite number ≥ 0"):
-        hqp.dynamically_consistent_pinv(J, H, damping=-0.1)
+        hqp.formulas.operational_space_torque(J, H, np.zeros(3), K_v=[1, 2, 3], **kw)
+    with pytest.raises(InvalidOptionError, match="damping must be finite and ≥ 0"):
+        hqp.formulas.dynamically_consistent_pinv(J, H, damping=-0.1)
     with pytest.raises(InvalidDynamicsError, match="2 Jacobians J_o but 1 forces F_o"):
-        hqp.virtual_force_torque(H, [J, J], [np.ones(2)])
+        hqp.formulas.virtual_force_torque(H, [J, J], [np.ones(2)])
     with pytest.raises(InvalidDynamicsError, match=r"F_o_list\[0\] has length 3, expected 2"):
-        hqp.obstacle_torque([J], [np.ones(3)])
+        hqp.formulas.obstacle_torque([J], [np.ones(3)])
     with pytest.raises(InvalidDynamicsError, match="torque size n is unknown"):
-        hqp.obstacle_torque([], [])
+        hqp.formulas.obstacle_torque([], [])
     assert issubclass(InvalidDynamicsError, ValueError)
 
 
@@ -235,7 +237,7 @@ def test_with_zero_gains_and_no_force_the_torque_is_h_plus_g_and_aba_gives_zero_
     panda, seed
 ):
     q, v, _ = random_state(panda, seed)
-    ctrl = tasks.TorqueController(panda, K_p=0.0, K_v=0.0, null_damping=0.0)
+    ctrl = control.TorqueController(panda, K_p=0.0, K_v=0.0, null_damping=0.0)
     state = panda.state(q)
     at_rest = ctrl.compute(state, np.zeros(7))
     np.testing.assert_allclose(at_rest.torque, state.nonlinear_effects(np.zeros(7)), atol=1e-9)
@@ -258,8 +260,8 @@ def near_elbow_setup(panda, seed, scheme):
     target = state.placement(panda.ee_frame) * pin.exp6(rng.normal(scale=0.05, size=6))
     elbow = state.position("panda_link4")
     ball = robots.Sphere(0.05, position=elbow + np.array([0.0, 0.23, 0.0]))
-    repulsion = tasks.ObstacleRepulsion([ball], stiffness=300.0, d_influence=0.15)
-    ctrl = tasks.TorqueController(
+    repulsion = control.ObstacleRepulsion([ball], stiffness=300.0, d_influence=0.15)
+    ctrl = control.TorqueController(
         panda,
         target=target,
         repulsion=repulsion,
@@ -285,10 +287,10 @@ def closed_loop_terms(panda, q, v, ctrl, result, xd, xdd):
     qdd = state.forward_dynamics(v, result.torque)  # the physical robot: Pinocchio's aba
     e_ddot = xdd - (J @ qdd + state.frame_bias_acceleration(frame, v))
     lhs = e_ddot + 20.0 * e_dot + np.array(K_P) * e
-    tau_o = hqp.obstacle_torque(
+    tau_o = hqp.formulas.obstacle_torque(
         [f.jacobian for f in result.forces], [f.force for f in result.forces]
     )
-    return lhs, hqp.operational_space_disturbance(J, H, tau_o), qdd, state, tau_o
+    return lhs, hqp.formulas.operational_space_disturbance(J, H, tau_o), qdd, state, tau_o
 
 
 @pytest.mark.parametrize("seed", SEEDS[:3])
@@ -305,7 +307,7 @@ def test_under_impedance_control_the_task_error_obeys_the_lectures_equation(pand
     np.testing.assert_allclose(lhs, rhs, atol=1e-9)
     # Self-motion: N̄(ë_n + K_n ė_n) = −N̄ H⁻¹ J_oᵀ F_o, ë_n = φ̈ − q̈, ė_n = −q̇.
     J, H = state.jacobian(panda.ee_frame), state.mass_matrix()
-    N_bar = hqp.dynamic_nullspace_projector(J, H)
+    N_bar = hqp.formulas.dynamic_nullspace_projector(J, H)
     phi = 4.0 * panda.difference(q, panda.q0)
     np.testing.assert_allclose(
         N_bar @ ((phi - qdd) + 5.0 * -v), -N_bar @ np.linalg.solve(H, tau_o), atol=1e-9
@@ -324,7 +326,7 @@ def test_under_virtual_forces_the_task_error_obeys_the_undisturbed_equation(pand
 
 def test_the_repulsive_force_is_k_times_the_depth_into_the_influence_zone_along_the_normal(panda):
     ball = robots.Sphere(0.05, position=BALL_CENTRE, name="ball")
-    rep = tasks.ObstacleRepulsion([ball], stiffness=300.0, d_influence=0.15)
+    rep = control.ObstacleRepulsion([ball], stiffness=300.0, d_influence=0.15)
     np.testing.assert_allclose(rep.magnitude([0.2, 0.15, 0.1, 0.0, -0.01]), [0, 0, 15, 45, 48])
     state = panda.state(panda.q0)
     forces = rep.forces(state)
@@ -351,9 +353,9 @@ def runs(panda):
         ("impedance", "impedance", True),
     ):
         ball = robots.Sphere(0.05, position=BALL_CENTRE, name="ball")
-        repulsion = tasks.ObstacleRepulsion([ball]) if push else None  # k = 300 N/m, 15 cm
-        ctrl = tasks.TorqueController(panda, repulsion=repulsion, scheme=scheme)
-        run = tasks.simulate_torque(ctrl, panda.q0, dt=1e-3, steps=1000)
+        repulsion = control.ObstacleRepulsion([ball]) if push else None  # k = 300 N/m, 15 cm
+        ctrl = control.TorqueController(panda, repulsion=repulsion, scheme=scheme)
+        run = control.simulate_torque(ctrl, panda.q0, dt=1e-3, steps=1000)
         d = np.array([elbow_distance(panda, q, ball) for q in run.q[::100]])
         out[name] = (run, d)
     return out
@@ -404,8 +406,8 @@ def test_the_virtual_force_schemes_residual_hand_error_is_integration_error_and_
     errors = []
     for dt in (1e-3, 5e-4):
         ball = robots.Sphere(0.05, position=BALL_CENTRE)
-        ctrl = tasks.TorqueController(panda, repulsion=tasks.ObstacleRepulsion([ball]))
-        run = tasks.simulate_torque(ctrl, panda.q0, dt=dt, steps=round(0.2 / dt))
+        ctrl = control.TorqueController(panda, repulsion=control.ObstacleRepulsion([ball]))
+        run = control.simulate_torque(ctrl, panda.q0, dt=dt, steps=round(0.2 / dt))
         errors.append(hand_errors(run)[0])
     assert 1.8 < errors[0] / errors[1] < 2.2
 
@@ -413,14 +415,14 @@ def test_the_virtual_force_schemes_residual_hand_error_is_integration_error_and_
 # ---------------------------------------------------------------- bad input
 def test_an_unknown_frame_or_body_is_refused_at_construction(panda):
     with pytest.raises(robots.UnknownFrameError, match="close matches: panda_hand_tcp"):
-        tasks.TorqueController(panda, frame="panda_hand_tpc")
-    rep = tasks.ObstacleRepulsion([robots.Sphere(0.1)], bodies=["panda_link4"])
+        control.TorqueController(panda, frame="panda_hand_tpc")
+    rep = control.ObstacleRepulsion([robots.Sphere(0.1)], bodies=["panda_link4"])
     with pytest.raises(robots.UnknownFrameError, match="no geometry 'panda_link4'"):
-        tasks.TorqueController(panda, repulsion=rep)
+        control.TorqueController(panda, repulsion=rep)
 
 
 def test_a_nan_target_is_refused_and_the_old_target_is_kept(panda):
-    ctrl = tasks.TorqueController(panda, target=[0.3, 0.0, 0.5])
+    ctrl = control.TorqueController(panda, target=[0.3, 0.0, 0.5])
     with pytest.raises(tasks.InvalidTargetError, match="non-finite"):
         ctrl.set_target([0.3, math.nan, 0.5])
     with pytest.raises(tasks.InvalidTargetError, match="velocity has a non-finite entry nan"):
@@ -429,11 +431,11 @@ def test_a_nan_target_is_refused_and_the_old_target_is_kept(panda):
         ctrl.set_target([0.3, 0.1, 0.5], acceleration=np.zeros(4))
     np.testing.assert_array_equal(ctrl.target.translation, [0.3, 0.0, 0.5])
     with pytest.raises(tasks.InvalidTargetError):
-        tasks.TorqueController(panda, target=np.full((4, 4), math.nan))
+        control.TorqueController(panda, target=np.full((4, 4), math.nan))
 
 
 def test_a_wrong_size_q_or_v_is_refused_before_anything_is_computed(panda):
-    ctrl = tasks.TorqueController(panda)
+    ctrl = control.TorqueController(panda)
     state = panda.state(panda.q0)
     with pytest.raises(robots.InvalidConfigurationError, match="panda: q has length 6, expected 7"):
         ctrl.torque(np.zeros(6), np.zeros(7))
@@ -444,23 +446,23 @@ def test_a_wrong_size_q_or_v_is_refused_before_anything_is_computed(panda):
     assert ctrl.target is None  # no target latched
     assert state.mass_matrix().shape == (7, 7)  # the caller's state is still live
     with pytest.raises(robots.InvalidConfigurationError, match="v has length 3"):
-        tasks.simulate_torque(ctrl, panda.q0, np.zeros(3), steps=1)
+        control.simulate_torque(ctrl, panda.q0, np.zeros(3), steps=1)
 
 
 def test_negative_gains_and_unknown_options_are_refused_and_change_nothing(panda):
     with pytest.raises(InvalidOptionError, match=r"K_p \(1/s²\) must be ≥ 0"):
-        tasks.TorqueController(panda, K_p=-1.0)
+        control.TorqueController(panda, K_p=-1.0)
     with pytest.raises(InvalidOptionError, match=r"K_v \(1/s\) must be a scalar, \(6,\)"):
-        tasks.TorqueController(panda, K_v=[1.0, 2.0])
+        control.TorqueController(panda, K_v=[1.0, 2.0])
     with pytest.raises(InvalidOptionError, match="unknown scheme 'potential'"):
-        tasks.TorqueController(panda, scheme="potential")
+        control.TorqueController(panda, scheme="potential")
     with pytest.raises(InvalidOptionError, match=r"stiffness \(N/m\) must be finite and ≥ 0"):
-        tasks.ObstacleRepulsion([], stiffness=-5.0)
-    with pytest.raises(InvalidOptionError, match=r"d_influence \(m\) must be > 0"):
-        tasks.ObstacleRepulsion([], d_influence=0.0)
+        control.ObstacleRepulsion([], stiffness=-5.0)
+    with pytest.raises(InvalidOptionError, match=r"d_influence \(m\) must be finite and > 0"):
+        control.ObstacleRepulsion([], d_influence=0.0)
     with pytest.raises(InvalidOptionError, match=r"not an hqp\.robots\.Obstacle"):
-        tasks.ObstacleRepulsion([(0.0, 0.0, 0.0)])
-    ctrl = tasks.TorqueController(panda, mode="position", K_p=[1.0, 2.0, 3.0])
+        control.ObstacleRepulsion([(0.0, 0.0, 0.0)])
+    ctrl = control.TorqueController(panda, mode="position", K_p=[1.0, 2.0, 3.0])
     with pytest.raises(InvalidOptionError, match=r"null_damping \(1/s\) must be ≥ 0"):
         ctrl.configure(null_damping=-1.0)
     with pytest.raises(InvalidOptionError, match=r"K_p \(1/s²\) must be a scalar, \(6,\)"):
@@ -468,6 +470,6 @@ def test_negative_gains_and_unknown_options_are_refused_and_change_nothing(panda
     assert ctrl.options.mode == "position" and ctrl.options.null_damping == 10.0
     assert ctrl.torque(panda.q0, np.zeros(7)).errors.keys() == {"position", "velocity"}
     with pytest.raises(InvalidOptionError, match="steps must be ≥ 0"):
-        tasks.simulate_torque(ctrl, panda.q0, steps=-1)
-    with pytest.raises(InvalidOptionError, match="dt must be positive"):
-        tasks.simulate_torque(ctrl, panda.q0, dt=0.0, steps=1)
+        control.simulate_torque(ctrl, panda.q0, steps=-1)
+    with pytest.raises(InvalidOptionError, match="dt must be finite and > 0"):
+        control.simulate_torque(ctrl, panda.q0, dt=0.0, steps=1)

@@ -69,36 +69,41 @@ def test_damped_pinv_matches_the_closed_form():
     ],
 )
 def test_transition_lambda_follows_the_lectures_piecewise_law(distance, n, expected):
-    assert hqp.transition_lambda(distance, d_m=0.1, n=n) == pytest.approx(expected, rel=1e-12)
+    assert hqp.formulas.transition_lambda(distance, d_m=0.1, n=n) == pytest.approx(
+        expected, rel=1e-12
+    )
 
 
 def test_transition_lambda_is_continuous_at_d_m_and_decreases_with_distance():
     d_m = 0.15
-    assert hqp.transition_lambda(d_m - 1e-12, d_m=d_m, n=2) == 1.0
-    assert hqp.transition_lambda(d_m + 1e-12, d_m=d_m, n=2) == pytest.approx(1.0, abs=1e-9)
+    assert hqp.formulas.transition_lambda(d_m - 1e-12, d_m=d_m, n=2) == 1.0
+    assert hqp.formulas.transition_lambda(d_m + 1e-12, d_m=d_m, n=2) == pytest.approx(1.0, abs=1e-9)
     ds = np.linspace(d_m, 2.0, 50)
-    lams = [hqp.transition_lambda(d, d_m=d_m, n=2) for d in ds]
+    lams = [hqp.formulas.transition_lambda(d, d_m=d_m, n=2) for d in ds]
     assert all(a > b for a, b in itertools.pairwise(lams))
 
 
 def test_transition_projector_goes_from_identity_far_away_to_the_null_space_projector_close():
     rng = np.random.default_rng(35)
     J_do = rng.standard_normal((1, 6))
-    np.testing.assert_allclose(hqp.transition_projector(J_do, 0.0), np.eye(6), atol=1e-15)
+    np.testing.assert_allclose(hqp.formulas.transition_projector(J_do, 0.0), np.eye(6), atol=1e-15)
     np.testing.assert_allclose(
-        hqp.transition_projector(J_do, 1.0), hqp.nullspace_projector(J_do), atol=1e-15
+        hqp.formulas.transition_projector(J_do, 1.0), hqp.nullspace_projector(J_do), atol=1e-15
     )
 
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
-    [({"d_m": 0.0}, "d_m must be a positive"), ({"d_m": 0.1, "n": 0}, "n must be positive")],
+    [
+        ({"d_m": 0.0}, r"d_m \(m\) must be finite and > 0"),
+        ({"d_m": 0.1, "n": 0}, "n must be finite and > 0"),
+    ],
 )
 def test_transition_lambda_refuses_bad_parameters(kwargs, message):
     with pytest.raises(hqp.InvalidOptionError, match=message):
-        hqp.transition_lambda(0.2, **kwargs)
+        hqp.formulas.transition_lambda(0.2, **kwargs)
 
 
 def test_transition_projector_refuses_a_weight_outside_0_1():
     with pytest.raises(hqp.InvalidOptionError, match=r"lambda_ must be in \[0, 1\]"):
-        hqp.transition_projector(np.ones((1, 3)), 1.5)
+        hqp.formulas.transition_projector(np.ones((1, 3)), 1.5)

@@ -63,7 +63,7 @@ def obstacles_near(point: np.ndarray) -> list[robots.Obstacle]:
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda: robots.Sphere(0.0), "sphere radius must be a finite positive length.*got 0.0"),
+        (lambda: robots.Sphere(0.0), "sphere radius must be finite and > 0, got 0.0"),
         (lambda: robots.Sphere(-0.1), "sphere radius must be .* got -0.1"),
         (lambda: robots.Sphere(math.nan), "sphere radius must be .* got nan"),
         (lambda: robots.Box([0.1, 0.0, 0.2]), "box size along y must be .* got 0.0"),

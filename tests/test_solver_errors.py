@@ -106,9 +106,9 @@ def test_a_supported_but_uninstalled_solver_is_refused_as_not_installed():
         ),
         ("augmented", {"solver": "proxqp"}, r"backend 'augmented' does not take \['solver'\]"),
         ("successive", {"alpha": 1.5}, r"alpha must be in \[0, 1\], got 1.5"),
-        ("hqp", {"damping": -0.1}, r"damping must be a finite number ≥ 0, got -0.1"),
-        ("dls_extended", {"damping": -1.0}, r"damping must be a finite number ≥ 0, got -1.0"),
-        ("dls_extended", {"damping": float("nan")}, r"damping must be a finite number"),
+        ("hqp", {"damping": -0.1}, r"damping must be finite and ≥ 0, got -0.1"),
+        ("dls_extended", {"damping": -1.0}, r"damping must be finite and ≥ 0, got -1.0"),
+        ("dls_extended", {"damping": float("nan")}, r"damping must be finite and ≥ 0"),
         (
             "priority_dls",
             {"priority_weights": (1, 2)},
@@ -124,7 +124,7 @@ def test_a_supported_but_uninstalled_solver_is_refused_as_not_installed():
             {"priority_weights": "ab"},
             r"priority_weights has 2 entries|must be a sequence",
         ),
-        ("hqp", {"tolerance": 0.0}, r"tolerance must be positive"),
+        ("hqp", {"tolerance": 0.0}, r"tolerance must be finite and > 0"),
     ],
 )
 def test_a_bad_option_is_refused_with_what_the_backend_takes(backend, kwargs, message):

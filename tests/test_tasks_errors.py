@@ -8,7 +8,7 @@ import pytest
 from _robot_fixtures import robot
 
 import hqp
-from hqp import robots
+from hqp import control, robots
 from hqp import tasks as T
 
 
@@ -16,7 +16,7 @@ def test_an_unknown_frame_is_refused_at_set_up_listing_close_matches():
     r = robot("panda")
     stack = T.Stack([T.FrameTask("panda_hand_tpc", np.zeros(3), mode="position")])
     with pytest.raises(robots.UnknownFrameError, match="close matches: panda_hand_tcp"):
-        T.Controller(r, stack)
+        control.Controller(r, stack)
 
 
 @pytest.mark.parametrize(
@@ -50,7 +50,7 @@ def test_a_bad_com_target_is_refused_and_the_old_target_kept():
 
 def test_a_configuration_of_the_wrong_size_is_refused_by_the_controller():
     r = robot("panda")
-    ctrl = T.Controller(r, T.Stack([T.PostureTask(r, r.q0)]))
+    ctrl = control.Controller(r, T.Stack([T.PostureTask(r, r.q0)]))
     with pytest.raises(robots.InvalidConfigurationError, match="7"):
         ctrl.step(np.zeros(6))
     np.testing.assert_array_equal(ctrl.velocity, np.zeros(7))  # nothing ran
@@ -58,7 +58,7 @@ def test_a_configuration_of_the_wrong_size_is_refused_by_the_controller():
 
 def test_a_nan_configuration_is_refused():
     r = robot("panda")
-    ctrl = T.Controller(r, T.Stack([T.PostureTask(r, r.q0)]))
+    ctrl = control.Controller(r, T.Stack([T.PostureTask(r, r.q0)]))
     q = r.q0.copy()
     q[3] = np.nan
     with pytest.raises(robots.InvalidConfigurationError):
@@ -87,7 +87,7 @@ def test_an_empty_stack_and_repeated_names_are_refused():
 
 def test_a_bad_reorder_changes_nothing():
     r = robot("panda")
-    stack = T.Stack([T.JointLimitsTask(r), T.PostureTask(r, r.q0)])
+    stack = T.Stack([T.JointLimit(r), T.PostureTask(r, r.q0)])
     before = stack.names(), stack.version
     with pytest.raises(hqp.InvalidHierarchyError, match="must name every task once"):
         stack.reorder([["posture"]])
@@ -96,7 +96,7 @@ def test_a_bad_reorder_changes_nothing():
 
 def test_moving_a_task_swaps_or_splits_levels():
     r = robot("panda")
-    a, b, c = T.PostureTask(r, r.q0, name="a"), T.JointRangeTask(r, name="b"), T.JointLimitsTask(r)
+    a, b, c = T.PostureTask(r, r.q0, name="a"), T.JointRangeTask(r, name="b"), T.JointLimit(r)
     stack = T.Stack([[c], [a, b]])
     stack.move("b", -1)
     assert stack.names() == [["joint limits"], ["b"], ["a"]]
@@ -119,12 +119,12 @@ def test_moving_a_task_swaps_or_splits_levels():
             hqp.InvalidOptionError,
             "unknown obstacle formula",
         ),
-        ({"d_m": -1.0}, hqp.InvalidOptionError, "d_m must be a positive"),
+        ({"d_m": -1.0}, hqp.InvalidOptionError, r"d_m \(m\) must be finite and > 0"),
     ],
 )
 def test_bad_controller_options_are_refused_and_the_old_ones_kept(options, error, message):
     r = robot("panda")
-    ctrl = T.Controller(r, T.Stack([T.PostureTask(r, r.q0)]))
+    ctrl = control.Controller(r, T.Stack([T.PostureTask(r, r.q0)]))
     before = ctrl.options
     with pytest.raises(error, match=message):
         ctrl.configure(**options)
@@ -136,7 +136,7 @@ def test_bad_controller_options_are_refused_and_the_old_ones_kept(options, error
 )
 def test_bad_collision_task_parameters_are_refused(kwargs):
     with pytest.raises(hqp.InvalidOptionError):
-        T.ObstacleAvoidanceTask([], **kwargs)
+        T.ObstacleLimit([], **kwargs)
 
 
 def test_ik_refuses_a_start_outside_the_limits_naming_the_joints():
@@ -144,4 +144,4 @@ def test_ik_refuses_a_start_outside_the_limits_naming_the_joints():
     q = r.q0.copy()
     q[3] = 0.5  # joint 4's range is [-3.07, -0.07]
     with pytest.raises(robots.InvalidConfigurationError, match=r"indices \[3\]"):
-        T.solve_ik(r, T.Stack([T.PostureTask(r, r.q0)]), q)
+        control.inverse_kinematics(r, T.Stack([T.PostureTask(r, r.q0)]), q)

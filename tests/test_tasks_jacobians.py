@@ -1,4 +1,10 @@
-"""Every task's Jacobian against finite differences of its own error (planar, panda, humanoid)."""
+"""Every task's Jacobian and every limit's rows against finite differences.
+
+Tasks: ``J = −∂e/∂q`` (the error is desired minus actual). Limits: their rows
+``C`` are the derivative of the quantity they bound (a joint position, the
+CoM's edge slack, a distance). Robots: planar, Panda, the G1 humanoid (a
+floating base) and the Kinova Jaco (three continuous joints).
+"""
 
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ from _robot_fixtures import interior_configuration, numeric_jacobian, robot
 from hqp import robots
 from hqp import tasks as T
 
-ROBOTS = ["planar", "panda", "humanoid"]
+ROBOTS = ["planar", "panda", "humanoid", "kinova"]
 
 
 def _target(r, rng):
@@ -20,7 +26,7 @@ def _target(r, rng):
 
 
 def _tasks(r, rng):
-    """One instance of every task with an error Jacobian, for robot ``r``."""
+    """One instance of every error-driven task, for robot ``r``."""
     com0 = r.state(r.q0).com.copy()  # read now: the next robot.state() makes the state stale
     out = [
         T.FrameTask(r.ee_frame, _target(r, rng), mode="position"),
@@ -32,21 +38,21 @@ def _tasks(r, rng):
         T.ComTask(com0 + 0.05, axes="xyz"),
         T.ComTask(com0, axes="xy", name="com xy"),
         T.PostureTask(r, r.q0),
-        T.JointRangeTask(r),
-        T.JointLimitsTask(r),
     ]
     other = r.frames[len(r.frames) // 2]
     out.append(T.RelativeFrameTask(r.ee_frame, other, pin.SE3.Random(), name="relative pose"))
     out.append(
         T.RelativeFrameTask(r.ee_frame, other, np.zeros(3), mode="position", name="relative pos")
     )
-    square = np.array([[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]])
-    out.append(T.SupportPolygonTask(square + com0[:2]))
     return out
 
 
+def _rows(limit, r, q):
+    return limit.constraint(T.Tick(r.state(q), 0.01)).C
+
+
 @pytest.mark.parametrize("name", ROBOTS)
-def test_every_task_jacobian_matches_finite_differences_of_its_error(name):
+def test_every_task_jacobian_is_minus_the_derivative_of_its_error(name):
     r = robot(name)
     rng = np.random.default_rng(100)
     for task in _tasks(r, rng):
@@ -54,7 +60,42 @@ def test_every_task_jacobian_matches_finite_differences_of_its_error(name):
             q = interior_configuration(r, rng)
             J = task.jacobian(r.state(q))
             J_fd = numeric_jacobian(r, task.error, q)
-            np.testing.assert_allclose(J, J_fd, atol=1e-6, err_msg=f"{name}: {task.name}")
+            np.testing.assert_allclose(J, -J_fd, atol=1e-6, err_msg=f"{name}: {task.name}")
+            e, J2 = task.error_and_jacobian(r.state(q))
+            np.testing.assert_array_equal(J2, J)
+            np.testing.assert_array_equal(e, task.error(r.state(q)))
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_every_task_objective_is_the_lectures_closed_loop_rows(name):
+    r = robot(name)
+    rng = np.random.default_rng(105)
+    q = interior_configuration(r, rng)
+    for task in _tasks(r, rng):
+        task.gain = 3.0
+        obj = task.objective(T.Tick(r.state(q), 0.01))
+        np.testing.assert_array_equal(obj.A, task.jacobian(r.state(q)))
+        np.testing.assert_allclose(obj.b, 3.0 * task.error(r.state(q)), rtol=1e-15, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_joint_limit_rows_select_every_joint_velocity_and_support_rows_are_minus_the_slack_rate(
+    name,
+):
+    r = robot(name)
+    rng = np.random.default_rng(106)
+    q = interior_configuration(r, rng)
+    limit = T.JointLimit(r)
+    C = _rows(limit, r, q)
+    # one row per joint velocity, continuous joints included; a floating base is free
+    assert C.shape == (r.nv - (6 if r.floating_base else 0), r.nv)
+    np.testing.assert_array_equal(C.sum(axis=1), 1.0)
+    com0 = r.state(r.q0).com.copy()
+    square = np.array([[-0.3, -0.3], [0.3, -0.3], [0.3, 0.3], [-0.3, 0.3]])
+    support = T.SupportPolygonLimit(square + com0[:2])
+    C = _rows(support, r, q)
+    C_fd = numeric_jacobian(r, support.slack, q)
+    np.testing.assert_allclose(C, -C_fd, atol=1e-6)
 
 
 @pytest.mark.parametrize("name", ["panda", "humanoid"])
@@ -71,12 +112,12 @@ def test_obstacle_rows_match_finite_differences_of_the_distances(name):
             centre = state.geometry_placement(body).translation + rng.normal(size=3) * 0.02
             above = centre + np.array([0.0, 0.0, 0.18])
             spheres.append(robots.Sphere(0.05, position=above, name=body))
-        task = T.ObstacleAvoidanceTask(spheres, d_safe=0.02, d_influence=0.6)
-        e = task.error(r.state(q))
+        task = T.ObstacleLimit(spheres, d_safe=0.02, d_influence=0.6)
+        e = task.distances(r.state(q))
         if e.size == 0:
             continue
-        J = task.jacobian(r.state(q))
-        J_fd = numeric_jacobian(r, task.error, q)
+        J = _rows(task, r, q)
+        J_fd = numeric_jacobian(r, task.distances, q)
         assert J_fd.shape == J.shape  # the same pairs at the perturbed configurations
         np.testing.assert_allclose(J, J_fd, atol=1e-6)
         checked += 1
@@ -86,14 +127,14 @@ def test_obstacle_rows_match_finite_differences_of_the_distances(name):
 def test_self_collision_rows_match_finite_differences_on_the_dual_panda():
     r = robot("dual_panda", spacing=0.6)
     rng = np.random.default_rng(102)
-    task = T.SelfCollisionTask(d_safe=0.02, d_influence=0.4)
+    task = T.SelfCollisionLimit(d_safe=0.02, d_influence=0.4)
     checked = 0
     for _ in range(8):
         q = interior_configuration(r, rng)
-        if task.error(r.state(q)).size == 0:
+        if task.distances(r.state(q)).size == 0:
             continue
-        J_fd = numeric_jacobian(r, task.error, q)
-        J = task.jacobian(r.state(q))
+        J_fd = numeric_jacobian(r, task.distances, q)
+        J = _rows(task, r, q)
         if J_fd.shape != J.shape:
             continue  # a pair crossed d_influence within the 1e-6 step; vanishingly rare
         np.testing.assert_allclose(J, J_fd, atol=1e-5)

@@ -8,7 +8,7 @@ import pytest
 from _robot_fixtures import robot
 
 import hqp
-from hqp import robots
+from hqp import control, robots
 from hqp import tasks as T
 
 XY = np.array([True, True, False])
@@ -30,8 +30,8 @@ def test_the_panda_reaches_20_random_reachable_poses_with_the_limits_held_at_eve
     for _ in range(20):
         target = r.state(_central_configuration(r, rng)).placement(r.ee_frame)
         ee = T.FrameTask(r.ee_frame, target, gain=5.0, name="ee")
-        stack = T.Stack([T.JointLimitsTask(r), ee, T.PostureTask(r, r.q0, gain=0.1)])
-        ctrl = T.Controller(r, stack, dt=0.01)
+        stack = T.Stack([T.JointLimit(r), ee, T.PostureTask(r, r.q0, gain=0.1)])
+        ctrl = control.Controller(r, stack, dt=0.01)
         q = r.q0
         for k in range(1500):
             q = ctrl.step(q).q
@@ -55,14 +55,12 @@ def _planar_run(order, *, ball_at, x, backend="hqp", steps=300, **options):
     r = robots.load("planar", n=4, link_length=0.5)
     ball = robots.Sphere(0.1, position=ball_at, name="ball")
     track = T.FrameTask("ee", [x, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking")
-    avoid = T.ObstacleAvoidanceTask(
-        [ball], d_safe=0.05, d_influence=0.25, gain=0.5, name="obstacle"
-    )
+    avoid = T.ObstacleLimit([ball], d_safe=0.05, d_influence=0.25, gain=0.5, name="obstacle")
     by_name = {"tracking": track, "obstacle": avoid}
     stack = T.Stack(
-        [T.JointLimitsTask(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
+        [T.JointLimit(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
     )
-    ctrl = T.Controller(r, stack, dt=0.01, backend=backend, **options)
+    ctrl = control.Controller(r, stack, dt=0.01, backend=backend, **options)
     q = r.q0
     for _ in range(200):  # settle on the start of the path
         q = ctrl.step(q).q
@@ -110,12 +108,12 @@ def _panda_swap(order, steps=250):
     ball_centre = start + np.array([0.0, 0.25, 0.0])
     ball = robots.Sphere(0.06, position=ball_centre, name="ball")
     track = T.FrameTask(r.ee_frame, start, mode="position", gain=5.0, name="tracking")
-    avoid = T.ObstacleAvoidanceTask([ball], d_safe=0.03, d_influence=0.2, gain=0.3, name="obstacle")
+    avoid = T.ObstacleLimit([ball], d_safe=0.03, d_influence=0.2, gain=0.3, name="obstacle")
     by_name = {"tracking": track, "obstacle": avoid}
     stack = T.Stack(
-        [T.JointLimitsTask(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.2)]
+        [T.JointLimit(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.2)]
     )
-    ctrl = T.Controller(r, stack, dt=0.01)
+    ctrl = control.Controller(r, stack, dt=0.01)
     q = r.q0
     velocity = np.array([0.0, 0.5 / (steps * 0.01), 0.0])
     distances, errors = [], []
@@ -153,7 +151,7 @@ def _one_dor_scene():
     target = state.placement(r.ee_frame)
     target.translation += np.array([0.02, -0.01, 0.01])
     ee = T.FrameTask(r.ee_frame, target, gain=5.0)
-    rows = ee.rows(state, dt=0.01)
+    rows = ee.objective(T.Tick(state, 0.01))
     self_motion = hqp.nullspace_basis(rows.A)[:, 0]
     elbow = state.geometry_placement("panda_link4_0").translation
     J_elbow = state.point_jacobian("panda_link4", elbow)
@@ -161,10 +159,10 @@ def _one_dor_scene():
     centre = elbow + 0.16 * direction / np.linalg.norm(direction)
     ball = robots.Sphere(0.05, position=centre, name="ball")
     # One critical point (the elbow's capsule), as in the lecture's figures.
-    avoid = T.ObstacleAvoidanceTask(
+    avoid = T.ObstacleLimit(
         [ball], d_safe=0.02, d_influence=0.3, gain=0.3, bodies=["panda_link4_0"]
     )
-    terms = avoid.terms(r.state(q))
+    terms = avoid.obstacle_terms(T.Tick(r.state(q), 0.01))
     assert terms.J_do.shape[0] == 1
     return rows.A, rows.b, terms
 
@@ -172,16 +170,18 @@ def _one_dor_scene():
 @pytest.mark.parametrize("formula", ["exact", "redefined", "approximate"])
 def test_the_three_velocity_strategies_leave_the_end_effector_motion_untouched(formula):
     J, xd, t = _one_dor_scene()
-    v = hqp.obstacle_velocity(formula, J, xd, J_o=t.J_o, xd_o=t.xd_o, J_do=t.J_do, xd_do=t.xd_do)
+    v = hqp.formulas.obstacle_velocity(
+        formula, J, xd, J_o=t.J_o, xd_o=t.xd_o, J_do=t.J_do, xd_do=t.xd_do
+    )
     np.testing.assert_allclose(J @ v, xd, atol=1e-9)  # J N = 0 in every one of them
 
 
 def test_with_one_degree_of_redundancy_only_the_redefined_space_meets_the_escape_velocity():
     J, xd, t = _one_dor_scene()
     kw = {"J_o": t.J_o, "xd_o": t.xd_o, "J_do": t.J_do, "xd_do": t.xd_do}
-    v_red = hqp.obstacle_velocity("redefined", J, xd, **kw)
-    v_exact = hqp.obstacle_velocity("exact", J, xd, **kw)
-    v_approx = hqp.obstacle_velocity("approximate", J, xd, **kw)
+    v_red = hqp.formulas.obstacle_velocity("redefined", J, xd, **kw)
+    v_exact = hqp.formulas.obstacle_velocity("exact", J, xd, **kw)
+    v_approx = hqp.formulas.obstacle_velocity("approximate", J, xd, **kw)
     # One critical point needs exactly the one DOR the pose task leaves.
     np.testing.assert_allclose(t.J_do @ v_red, t.xd_do, atol=1e-9)
     # The common approach asks for a 3-D escape velocity: 3 DOR it does not have.
@@ -195,8 +195,8 @@ def test_with_one_degree_of_redundancy_only_the_redefined_space_meets_the_escape
 def test_the_task_priority_transition_disturbs_tracking_near_the_obstacle_and_not_far():
     J, xd, t = _one_dor_scene()
     kw = {"J_o": t.J_o, "xd_o": t.xd_o, "J_do": t.J_do, "xd_do": t.xd_do}
-    near = hqp.obstacle_velocity("transition", J, xd, lambda_=1.0, **kw)
-    far = hqp.obstacle_velocity("transition", J, xd, lambda_=0.0, **kw)
+    near = hqp.formulas.obstacle_velocity("transition", J, xd, lambda_=1.0, **kw)
+    far = hqp.formulas.obstacle_velocity("transition", J, xd, lambda_=0.0, **kw)
     np.testing.assert_allclose(t.J_do @ near, t.xd_do, atol=1e-9)  # obstacle task first
     assert np.linalg.norm(J @ near - xd) > 1e-3  # ... at the expense of tracking
     np.testing.assert_allclose(far, hqp.pinv(t.J_do) @ t.xd_do + hqp.pinv(J) @ xd, atol=1e-12)
@@ -217,7 +217,7 @@ def test_with_enough_redundancy_tracking_over_obstacle_both_tracks_and_avoids():
     assert d.min() >= 0.05
 
 
-@pytest.mark.parametrize("formula", hqp.OBSTACLE_FORMULAS)
+@pytest.mark.parametrize("formula", hqp.formulas.OBSTACLE_FORMULAS)
 def test_every_obstacle_strategy_runs_closed_loop_and_reports_finite_figures(formula):
     d, err = _planar_behind(["tracking", "obstacle"], backend="augmented", obstacle_formula=formula)
     assert np.all(np.isfinite(d)) and np.all(np.isfinite(err))
@@ -235,9 +235,9 @@ def test_a_priority_switch_is_blended_so_the_joint_velocity_does_not_jump():
         track = T.FrameTask(
             "ee", [1.2, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking"
         )
-        avoid = T.ObstacleAvoidanceTask([ball], d_safe=0.05, d_influence=0.25, name="obstacle")
-        stack = T.Stack([T.JointLimitsTask(r), avoid, track, T.PostureTask(r, r.q0)])
-        ctrl = T.Controller(r, stack, dt=0.01, blend_time=blend_time)
+        avoid = T.ObstacleLimit([ball], d_safe=0.05, d_influence=0.25, name="obstacle")
+        stack = T.Stack([T.JointLimit(r), avoid, track, T.PostureTask(r, r.q0)])
+        ctrl = control.Controller(r, stack, dt=0.01, blend_time=blend_time)
         q = r.q0
         for _ in range(200):
             q = ctrl.step(q).q
@@ -265,15 +265,13 @@ def test_the_humanoid_keeps_its_com_over_the_feet_while_a_hand_reaches_too_far()
     r = robot("humanoid")
     state = r.state(r.q0)
     feet = [T.FrameTask(f, state.placement(f), gain=5.0, name=f) for f in r.foot_frames]
-    support = T.SupportPolygonTask.from_state(state, margin=0.03, gain=10.0)
+    support = T.SupportPolygonLimit.from_state(state, margin=0.03, gain=10.0)
     polygon = support.vertices.copy()
     hand = r.hand_frames[0]
     reach = state.position(hand) + np.array([0.9, 0.0, -0.2])  # far outside balance
     hand_task = T.FrameTask(hand, reach, mode="position", gain=2.0, name="hand")
-    stack = T.Stack(
-        [T.JointLimitsTask(r), feet, support, hand_task, T.PostureTask(r, r.q0, gain=1.0)]
-    )
-    ctrl = T.Controller(r, stack, dt=0.01)
+    stack = T.Stack([T.JointLimit(r), feet, support, hand_task, T.PostureTask(r, r.q0, gain=1.0)])
+    ctrl = control.Controller(r, stack, dt=0.01)
     q = r.q0
     start_error = np.linalg.norm(state.position(hand) - reach)
     edges = np.roll(polygon, -1, axis=0) - polygon
@@ -289,7 +287,7 @@ def test_the_humanoid_keeps_its_com_over_the_feet_while_a_hand_reaches_too_far()
     final = step.errors["hand"]
     assert final < start_error - 0.1  # the hand went a good way towards the target
     assert final > 0.2  # but balance stopped it short
-    assert support.error(r.state(q)).max() > -0.01  # the CoM sits at the margin
+    assert (-support.slack(r.state(q))).max() > -0.01  # the CoM sits at the margin
 
 
 def _skiing(stability_first: bool, *, period=4.0, duration=12.0):
@@ -305,14 +303,14 @@ def _skiing(stability_first: bool, *, period=4.0, duration=12.0):
     r = robot("humanoid")
     state = r.state(r.q0)
     skis = [T.FrameTask(f, state.placement(f), gain=5.0, name=f) for f in r.foot_frames]
-    support = T.SupportPolygonTask.from_state(state, margin=0.02, gain=10.0)
+    support = T.SupportPolygonLimit.from_state(state, margin=0.02, gain=10.0)
     feet_mid = np.mean([state.position(f) for f in r.foot_frames], axis=0)
     c0 = state.com.copy()
     height = c0[2] - feet_mid[2]
     inclination = T.ComTask(c0, axes="xy", gain=10.0, name="inclination")
     middle = [support, inclination] if stability_first else [inclination, support]
-    stack = T.Stack([T.JointLimitsTask(r), skis, *middle, T.PostureTask(r, r.q0, gain=1.0)])
-    ctrl = T.Controller(r, stack, dt=0.01)
+    stack = T.Stack([T.JointLimit(r), skis, *middle, T.PostureTask(r, r.q0, gain=1.0)])
+    ctrl = control.Controller(r, stack, dt=0.01)
     q, rows = r.q0, []
     for k in range(round(duration / ctrl.dt)):
         t = k * ctrl.dt
@@ -324,7 +322,7 @@ def _skiing(stability_first: bool, *, period=4.0, duration=12.0):
         s = r.state(q)
         reached = np.arctan2(s.com[1] - feet_mid[1], s.com[2] - feet_mid[2])
         feet = max(step.errors[f] for f in r.foot_frames)
-        rows.append((t, theta, reached, support.error(s).max(), feet))
+        rows.append((t, theta, reached, (-support.slack(s)).max(), feet))
     edge = support.vertices[:, 1].max() - support.margin
     return np.array(rows), np.arctan2(edge, height)
 
@@ -358,7 +356,7 @@ def test_ik_converges_and_keeps_the_limits_at_every_iterate():
     target = r.state(_central_configuration(r, rng)).placement(r.ee_frame)
     stack = T.Stack([T.FrameTask(r.ee_frame, target, name="ee"), T.PostureTask(r, r.q0, gain=0.1)])
     path = []
-    result = T.solve_ik(r, stack, r.q0, on_iterate=lambda k, q: path.append(q))
+    result = control.inverse_kinematics(r, stack, r.q0, on_iterate=lambda k, q: path.append(q))
     assert result.converged and result.reason == "converged"
     assert result.limits_added
     assert result.errors["ee"] < 1e-6
@@ -370,7 +368,7 @@ def test_ik_reports_an_unreachable_target_as_best_effort():
     r = robot("panda")
     far = r.state(r.q0).position(r.ee_frame) + np.array([2.0, 0.0, 0.0])
     stack = T.Stack([T.FrameTask(r.ee_frame, far, mode="position", name="ee")])
-    result = T.solve_ik(r, stack, r.q0, max_iterations=300)
+    result = control.inverse_kinematics(r, stack, r.q0, max_iterations=300)
     assert result.reason == "unreachable" and not result.converged
     assert 1.0 < result.errors["ee"] < 2.0  # stretched towards it as far as it goes
     assert r.within_limits(result.q)
@@ -379,7 +377,9 @@ def test_ik_reports_an_unreachable_target_as_best_effort():
 def test_ik_stops_at_the_iteration_limit_when_told():
     r = robot("panda")
     target = r.state(_central_configuration(r, np.random.default_rng(13))).placement(r.ee_frame)
-    result = T.solve_ik(r, T.Stack([T.FrameTask(r.ee_frame, target)]), r.q0, max_iterations=2)
+    result = control.inverse_kinematics(
+        r, T.Stack([T.FrameTask(r.ee_frame, target)]), r.q0, max_iterations=2
+    )
     assert result.reason == "iteration_limit" and result.iterations == 2
 
 
@@ -392,12 +392,12 @@ def _two_arms(order, steps=300):
     by_name = {
         "master": T.FrameTask(master, p_master, mode="position", gain=5.0, name="master"),
         "slave": T.FrameTask(slave, p_slave, mode="position", gain=5.0, name="slave"),
-        "self collision": T.SelfCollisionTask(d_safe=0.05, d_influence=0.2, gain=0.5),
+        "self collision": T.SelfCollisionLimit(d_safe=0.05, d_influence=0.2, gain=0.5),
     }
     stack = T.Stack(
-        [T.JointLimitsTask(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
+        [T.JointLimit(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
     )
-    ctrl = T.Controller(r, stack, dt=0.01)
+    ctrl = control.Controller(r, stack, dt=0.01)
     q = r.q0
     velocity = np.array([0.0, 0.45 / (steps * 0.01), 0.0])
     distances, master_errors, slave_errors = [], [], []
@@ -436,14 +436,14 @@ def test_the_slave_tracks_the_master_through_a_relative_frame_task():
     slave_task = T.RelativeFrameTask(slave, master, offset, gain=5.0, name="slave")
     stack = T.Stack(
         [
-            T.JointLimitsTask(r),
-            T.SelfCollisionTask(),
+            T.JointLimit(r),
+            T.SelfCollisionLimit(),
             master_task,
             slave_task,
             T.PostureTask(r, r.q0, gain=0.5),
         ]
     )
-    ctrl = T.Controller(r, stack, dt=0.01)
+    ctrl = control.Controller(r, stack, dt=0.01)
     q = r.q0
     velocity = np.array([0.0, 0.0, 0.15])
     for k in range(200):

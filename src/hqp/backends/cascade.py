@@ -1,0 +1,323 @@
+"""Backend ``"hqp"``: the strict hierarchical QP cascade.
+
+Level ``k`` is solved as one QP over the freedom the levels above leave::
+
+    min_{x, v}  ||A_k x − b_k||² + ||v||²
+    s.t.        lower_k ≤ C_k x + v ≤ upper_k          (v: this level's violation)
+                A_j x = A_j x*_j                       for every j < k
+                C_j x at the slack reached above       for every j < k
+
+(Kanoun, Lamiraux & Wieber 2011). Holding the optimum of every level above
+fixed means a lower level can never degrade a higher one.
+
+The equality part of the constraints above is carried as a particular
+solution ``x_p`` and an orthonormal null-space basis ``Z``: the level's
+variable is ``z`` in ``x = x_p + Z z``, which removes the (often linearly
+dependent) equalities from the QP altogether. Inequality rows of a level that
+stay violated at its optimum have a unique value at every optimum (the
+optimal slack of a strictly convex objective is unique), so they join the
+equalities; the satisfied ones remain inequalities for every level below,
+their bounds widened by the solver's last few ulps so that ``z = 0`` is
+always feasible for the next level.
+
+Each level first tries the closed form, a pseudo-inverse of ``A_k Z`` (the
+minimum-norm least-squares step); when that step keeps every inequality it
+is the QP's optimum and no QP is solved.
+A last QP (or projection) picks the minimum-norm ``x`` among all the
+lexicographic optima; it moves only inside the set they define.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hqp.level import Level, row_violation
+from hqp.linalg import ATOL, damped_solve_and_nullspace, nullspace_basis
+from hqp.qp import solve_qp
+
+#: Inequality rows violated by more than this at a level's optimum are held as
+#: equalities below (conditioning only: the widened inequality is equivalent).
+VIOLATED_ROW_TOL = 1e-6
+#: Violation accepted when taking the least-squares step as the level's optimum.
+FEASIBILITY_TOL = 1e-12
+#: Held unit rows whose dot product exceeds ``1 − PARALLEL_TOL`` are merged.
+PARALLEL_TOL = 1e-12
+#: Inequality rows with ``upper − lower`` at most this are held as equalities.
+PINNED_WIDTH = 1e-9
+
+
+def _project(rows: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """``rows @ Z`` with round-off zeroed.
+
+    A row in the span of the held rows projects to ~1e-16, not 0; left as is,
+    a QP would read it as a real (tiny) coefficient and take huge steps
+    along it.
+    """
+    RZ = rows @ Z
+    scale = np.maximum(np.linalg.norm(rows, axis=1, keepdims=True), 1.0)
+    RZ[np.abs(RZ) <= ATOL * scale] = 0.0
+    return RZ
+
+
+def _two_sided_to_one_sided(
+    G: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``lo ≤ G z ≤ hi`` as ``G' z ≤ h'``, dropping the infinite sides.
+
+    Rows of zeros are dropped too: a held row that no longer depends on ``z``
+    is constant, and was kept feasible by construction; passed on, its
+    round-off (``0 ≤ −1e-16``) would make the QP infeasible.
+    """
+    live = np.any(G != 0.0, axis=1)
+    up = np.isfinite(hi) & live
+    dn = np.isfinite(lo) & live
+    return np.vstack([G[up], -G[dn]]), np.concatenate([hi[up], -lo[dn]])
+
+
+class _Inherited:
+    """Inequality rows held from higher levels: ``lower ≤ C x ≤ upper``.
+
+    Rows are stored normalised (unit norm, first non-zero entry positive) and
+    parallel rows are merged into one by intersecting their intervals: two
+    rows ``c x ≤ 0`` and ``c x ≥ 0`` (a velocity limit and a position limit
+    on the same joint, say) would otherwise enclose a zero-width sliver that
+    defeats interior-point and ALM solvers.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.C = np.zeros((0, n))
+        self.lower = np.zeros(0)
+        self.upper = np.zeros(0)
+
+    def add(self, C: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """Hold rows; return the merged rows whose interval closed (to hold as equalities)."""
+        norms = np.linalg.norm(C, axis=1)
+        live = norms > ATOL  # a constant row is feasible by construction
+        C, lower, upper, norms = C[live], lower[live], upper[live], norms[live]
+        if C.shape[0] == 0:
+            return np.zeros((0, self.C.shape[1]))
+        leading = np.argmax(np.abs(C) > ATOL * norms[:, None], axis=1)
+        sign = np.sign(C[np.arange(C.shape[0]), leading])
+        C = C * (sign / norms)[:, None]
+        lo = np.where(sign > 0, lower, -upper) / norms
+        hi = np.where(sign > 0, upper, -lower) / norms
+        C = np.vstack([self.C, C])
+        lo = np.concatenate([self.lower, lo])
+        hi = np.concatenate([self.upper, hi])
+        # Unit rows with the same leading sign are parallel iff their dot is 1.
+        same = (C @ C.T) > 1.0 - PARALLEL_TOL
+        rep = np.argmax(same, axis=1)  # first row parallel to each row
+        if np.any(rep != np.arange(C.shape[0])):  # parallel rows: intersect intervals
+            firsts, group = np.unique(rep, return_inverse=True)
+            merged_lo = np.full(firsts.size, -np.inf)
+            merged_hi = np.full(firsts.size, np.inf)
+            np.maximum.at(merged_lo, group, lo)
+            np.minimum.at(merged_hi, group, hi)
+            C, lo, hi = C[firsts], merged_lo, merged_hi
+        closed = hi - lo <= PINNED_WIDTH
+        self.C, self.lower, self.upper = C[~closed], lo[~closed], hi[~closed]
+        return C[closed]
+
+    def include(self, x: np.ndarray) -> None:
+        """Widen the bounds to contain ``x`` (absorbs the solver's residual error)."""
+        if self.C.shape[0]:
+            values = self.C @ x
+            self.lower = np.minimum(self.lower, values)
+            self.upper = np.maximum(self.upper, values)
+
+    def holds(self, x: np.ndarray) -> bool:
+        """Whether ``x`` keeps every held row (within :data:`FEASIBILITY_TOL`)."""
+        if self.C.shape[0] == 0:
+            return True
+        violation = row_violation(self.C @ x, self.lower, self.upper)
+        return bool(np.all(violation <= FEASIBILITY_TOL))
+
+    def in_nullspace(self, x: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The held rows as ``G z ≤ h`` for ``x + Z z``."""
+        Cx = self.C @ x
+        return _two_sided_to_one_sided(_project(self.C, Z), self.lower - Cx, self.upper - Cx)
+
+    def __len__(self) -> int:
+        return self.C.shape[0]
+
+
+@dataclass
+class CascadeResult:
+    """What :func:`solve_cascade` found.
+
+    Attributes:
+        x: The minimum-norm lexicographic optimum.
+        methods: Per level: ``"svd"``, ``"qp"`` or ``"none"`` (no freedom left).
+        solvers: Per level: the QP solver that produced its step (it differs
+            from the requested one after a fallback), or ``None`` without a QP.
+        times: Per level wall time in seconds.
+        failed: Indices of the levels whose QP failed (skipped, nothing held).
+        minimum_norm: Whether the final minimum-norm step succeeded (if not,
+            ``x`` is a lexicographic optimum but not necessarily the smallest).
+    """
+
+    x: np.ndarray
+    methods: list[str] = field(default_factory=list)
+    solvers: list[str | None] = field(default_factory=list)
+    times: list[float] = field(default_factory=list)
+    failed: list[int] = field(default_factory=list)
+    minimum_norm: bool = True
+
+
+def solve_cascade(levels: tuple[Level, ...], *, solver: str, damping: float = 0.0) -> CascadeResult:
+    """Solve the hierarchy lexicographically.
+
+    Args:
+        levels: Validated levels of equal width ``n``, highest priority first.
+        solver: Installed qpsolvers solver name.
+        damping: λ ≥ 0. With λ > 0 each level minimises
+            ``||A x − b||² + ||v||² + λ² ||Δx||²`` over its step ``Δx = Z z``
+            (damped least squares inside the freedom left, as in the lecture's
+            DLS): near an algorithmic singularity, where a level's rows are
+            almost spanned by the rows above, it gives up a little of that
+            level instead of answering with a huge step. Every level still
+            holds what it reached, so priorities stay strict; λ = 0 (default)
+            is the exact lexicographic optimum.
+    """
+    n = levels[0].n
+    x = np.zeros(n)
+    Z = np.eye(n)
+    inherited = _Inherited(n)
+    result = CascadeResult(x)
+
+    for k, level in enumerate(levels):
+        t0 = time.perf_counter()
+        r = Z.shape[1]
+        if r == 0:
+            result.methods.append("none")
+            result.solvers.append(None)
+            result.times.append(time.perf_counter() - t0)
+            continue
+
+        M = _project(level.A, Z) if level.A is not None else np.zeros((0, r))
+        rhs = level.b - level.A @ x if level.A is not None else np.zeros(0)
+
+        # Unconstrained least squares first: when it keeps every inequality
+        # (this level's with zero slack, and those held from above) it is the
+        # QP's optimum too, since it minimises a lower bound of the objective.
+        # In a control loop this is the common case (limits not active).
+        lam = damping
+        z, N_M = damped_solve_and_nullspace(M, rhs, lam)
+        if _keeps_inequalities(level, inherited, x + Z @ z):
+            result.methods.append("svd")
+            result.solvers.append(None)
+        else:
+            result.methods.append("qp")
+            z, used = _level_qp(level, x, Z, M, rhs, inherited, solver=solver, damping=lam)
+            result.solvers.append(used)
+            if z is None:
+                # Keep the higher levels' solution and hold nothing for this
+                # level, so the levels below keep all the freedom they had.
+                result.failed.append(k)
+                result.times.append(time.perf_counter() - t0)
+                continue
+        x = x + Z @ z
+
+        # Hold this level's optimum for every level below.
+        held = []
+        if level.C is not None:
+            values = level.C @ x
+            viol = row_violation(values, level.lower, level.upper)
+            # A row at the same value at every optimum is an equality below:
+            # violated rows (unique optimal slack) and zero-width intervals.
+            pinned = (viol > VIOLATED_ROW_TOL) | (level.upper - level.lower <= PINNED_WIDTH)
+            held.append(_project(level.C[pinned], Z))
+            free = ~pinned
+            # Widen to the values reached, so that x stays feasible below.
+            closed = inherited.add(
+                level.C[free],
+                np.minimum(level.lower[free], values[free]),
+                np.maximum(level.upper[free], values[free]),
+            )
+            held.append(_project(closed, Z))
+        inherited.include(x)
+        held = [rows for rows in held if rows.shape[0]]
+        if held:  # rows besides A_k to hold: one more SVD on all of them
+            Z = Z @ nullspace_basis(np.vstack([M, *held]))
+        elif M.shape[0]:
+            Z = Z @ N_M  # A_k alone: its null space came with the step
+        result.times.append(time.perf_counter() - t0)
+
+    result.x, result.minimum_norm = _minimum_norm(x, Z, inherited, solver=solver)
+    return result
+
+
+def _keeps_inequalities(level: Level, inherited: _Inherited, x: np.ndarray) -> bool:
+    """Whether ``x`` satisfies the level's inequality rows and the inherited ones."""
+    if level.C is not None:
+        if np.any(row_violation(level.C @ x, level.lower, level.upper) > FEASIBILITY_TOL):
+            return False
+    return inherited.holds(x)
+
+
+def _level_qp(
+    level: Level,
+    x: np.ndarray,
+    Z: np.ndarray,
+    M: np.ndarray,
+    rhs: np.ndarray,
+    inherited: _Inherited,
+    *,
+    solver: str,
+    damping: float,
+) -> tuple[np.ndarray | None, str | None]:
+    """Solve one level's QP in ``y = (z, v)``; return ``z`` and the solver used."""
+    r = Z.shape[1]
+    p = level.n_ineq
+    # Objective ½||M z − rhs||² + ½||v||² (+ ½λ²||z||² when damped).
+    P = np.zeros((r + p, r + p))
+    P[:r, :r] = M.T @ M + damping**2 * np.eye(r)
+    P[r:, r:] = np.eye(p)
+    q = np.concatenate([-(M.T @ rhs), np.zeros(p)])
+
+    G_blocks, h_blocks = [], []
+    A_eq = b_eq = None
+    if p:
+        # lower − C x ≤ C Z z + v ≤ upper − C x. A zero-width interval is an
+        # equality row (two opposite inequalities are degenerate for active-set
+        # solvers); the slack keeps every such row feasible and independent.
+        Cx = level.C @ x
+        Gk = np.hstack([_project(level.C, Z), np.eye(p)])
+        lo, hi = level.lower - Cx, level.upper - Cx
+        pinned = level.upper - level.lower <= PINNED_WIDTH
+        if pinned.any():
+            A_eq, b_eq = Gk[pinned], 0.5 * (lo[pinned] + hi[pinned])
+        G1, h1 = _two_sided_to_one_sided(Gk[~pinned], lo[~pinned], hi[~pinned])
+        G_blocks.append(G1)
+        h_blocks.append(h1)
+    if len(inherited):
+        G2, h2 = inherited.in_nullspace(x, Z)
+        G_blocks.append(np.hstack([G2, np.zeros((G2.shape[0], p))]))
+        h_blocks.append(h2)
+    G = np.vstack(G_blocks) if G_blocks else None
+    h = np.concatenate(h_blocks) if h_blocks else None
+    y, used = solve_qp(P, q, G, h, A_eq, b_eq, solver=solver)
+    return (None, None) if y is None else (y[:r], used)
+
+
+def _minimum_norm(
+    x: np.ndarray, Z: np.ndarray, inherited: _Inherited, *, solver: str
+) -> tuple[np.ndarray, bool]:
+    """The minimum-norm point of ``{x + Z z}`` that keeps every inherited inequality.
+
+    Returns:
+        The point, and ``False`` if its QP failed (then ``x`` is returned as is).
+    """
+    r = Z.shape[1]
+    if r == 0:
+        return x, True
+    x_proj = x - Z @ (Z.T @ x)
+    if inherited.holds(x_proj):
+        return x_proj, True
+    # min ½||x + Z z||² = ½ zᵀz + (Zᵀx)ᵀz + const   (ZᵀZ = I)
+    G, h = inherited.in_nullspace(x, Z)
+    z, _ = solve_qp(np.eye(r), Z.T @ x, G, h, solver=solver)
+    return (x, False) if z is None else (x + Z @ z, True)

@@ -1,0 +1,440 @@
+"""The velocity-level control step: configuration, stack, dt and backend in; q̇ and next q out.
+
+Two entry points:
+
+- :func:`step`: one differential step, stateless apart from what the stack
+  holds (the analogue of Pink's ``solve_ik``): for a planning pipeline that
+  keeps its own loop;
+- :class:`Controller`: the same step every tick, with the previous velocity
+  kept for acceleration limits and a blended switch when the stack's order,
+  its active entries or the options change.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hqp._checks import in_interval, non_negative, positive
+from hqp.errors import InvalidOptionError, UnknownBackendError
+from hqp.formulas import OBSTACLE_FORMULAS, ObstacleTerms, obstacle_velocity, transition_lambda
+from hqp.linalg import nullspace_projector, pinv
+from hqp.qp import check_solver
+from hqp.robots import Robot, RobotState
+from hqp.solution import Solution
+from hqp.solve import BACKENDS, solve
+from hqp.tasks import Limit, Stack, Task, Tick
+from hqp.tasks.stack import Levels
+
+from .levels import build_level, build_levels
+
+__all__ = ["DEFAULT_CONTROL_DAMPING", "ControlOptions", "Controller", "StepResult", "step"]
+
+#: Damping λ of each backend when :attr:`ControlOptions.damping` is ``None``.
+#: For ``"hqp"`` it keeps the joint velocity bounded near algorithmic
+#: singularities (an obstacle row nearly spanned by the tracking rows): on the
+#: lecture's planar swap without a joint-limits level, the largest
+#: tick-to-tick ``||Δq̇||`` drops from 733 rad/s (λ = 0) to 2.6 rad/s
+#: (docs/tasks.md §7.3). Only equality levels are damped.
+DEFAULT_CONTROL_DAMPING: Mapping[str, float] = {
+    "hqp": 0.05,
+    "dls_extended": 0.1,
+    "priority_dls": 0.1,
+}
+
+
+@dataclass(frozen=True)
+class ControlOptions:
+    """How a stack becomes a joint velocity.
+
+    Attributes:
+        backend: One of :data:`hqp.BACKENDS`.
+        solver: QP solver of ``"hqp"`` (qpsolvers name), ``None`` for the default.
+        damping: λ of the damped least squares: per equality level for
+            ``"hqp"``, of the stacked system for ``"dls_extended"`` and
+            ``"priority_dls"``; ``None`` for :data:`DEFAULT_CONTROL_DAMPING`.
+            0 gives the exact (undamped) solution.
+        priority_ratio: ``"priority_dls"`` weights ``p_i = ratio**i`` (level i).
+        alpha: Soft blend α of ``"successive"``.
+        obstacle_formula: For projector backends, one of
+            :data:`hqp.formulas.OBSTACLE_FORMULAS` to combine the primary task
+            and the collision limits by the lecture's velocity strategies
+            instead of stacking them as levels; ``None`` to stack.
+        d_m: λ(d)'s ``d_m`` for ``"transition"`` (m).
+        n: λ(d)'s exponent for ``"transition"``.
+    """
+
+    backend: str = "hqp"
+    solver: str | None = None
+    damping: float | None = None
+    priority_ratio: float = 10.0
+    alpha: float | None = None
+    obstacle_formula: str | None = None
+    d_m: float = 0.1
+    n: float = 2.0
+
+    def validated(self) -> ControlOptions:
+        """Self, after checking every field (raises :class:`hqp.InvalidOptionError`)."""
+        if self.backend not in BACKENDS:
+            raise UnknownBackendError(
+                f"unknown backend {self.backend!r}; choose one of {list(BACKENDS)}"
+            )
+        if self.solver is not None:
+            if self.backend != "hqp":
+                raise InvalidOptionError(f"solver applies to backend 'hqp', not {self.backend!r}")
+            check_solver(self.solver)
+        if self.obstacle_formula is not None:
+            if self.obstacle_formula not in OBSTACLE_FORMULAS:
+                raise InvalidOptionError(
+                    f"unknown obstacle formula {self.obstacle_formula!r}; choose one of "
+                    f"{list(OBSTACLE_FORMULAS)}"
+                )
+            if self.backend == "hqp":
+                raise InvalidOptionError(
+                    "obstacle_formula applies to the projector backends; backend 'hqp' "
+                    "treats collision limits as inequality levels"
+                )
+        if self.damping is not None:
+            non_negative(self.damping, "damping")
+        if self.alpha is not None:
+            in_interval(self.alpha, "alpha", 0.0, 1.0)
+        positive(self.priority_ratio, "priority_ratio")
+        transition_lambda(1.0, d_m=self.d_m, n=self.n)  # validates d_m and n
+        return self
+
+    @property
+    def effective_damping(self) -> float | None:
+        """The λ in force: :attr:`damping`, or the backend's default (``None``: not damped)."""
+        if self.damping is not None:
+            return float(self.damping)
+        return DEFAULT_CONTROL_DAMPING.get(self.backend)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One control step.
+
+    Attributes:
+        q: Next configuration ``q ⊕ v dt`` (nq,).
+        v: Joint velocity applied (nv,), rad/s or m/s.
+        solution: The :class:`hqp.Solution` of the order in force (``None`` on
+            the lecture-formula path, which is not a hierarchy solve).
+        errors: ``entry name → figure`` at the configuration the step started
+            from: a task's ``||e||``, a limit's violation (0 when it holds).
+        min_distance: Smallest distance watched by a collision limit (m), inf if none.
+        solve_time: Wall time of the step's solve(s) in seconds.
+        blend: Progress of a switch in [0, 1] (1: none under way).
+        order: Entry names per level used by this step (active entries only).
+    """
+
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    solution: Solution | None
+    errors: Mapping[str, float]
+    min_distance: float
+    solve_time: float
+    blend: float = 1.0
+    order: tuple[tuple[str, ...], ...] = field(default=())
+
+
+def _velocity(
+    order: Levels, tick: Tick, options: ControlOptions
+) -> tuple[NDArray[np.float64], Solution | None]:
+    """The joint velocity of ``order`` at ``tick`` under ``options``."""
+    if options.obstacle_formula is not None:
+        return _formula_velocity(order, tick, options), None
+    projector = options.backend != "hqp"
+    levels = build_levels(order, tick, projector=projector)
+    kwargs: dict[str, Any] = {}
+    if options.backend == "hqp" and options.solver is not None:
+        kwargs["solver"] = options.solver
+    lam = options.effective_damping
+    if lam is not None:
+        kwargs["damping"] = lam
+    if options.backend == "priority_dls":
+        kwargs["priority_weights"] = tuple(options.priority_ratio**i for i in range(len(levels)))
+    if options.backend == "successive" and options.alpha is not None:
+        kwargs["alpha"] = options.alpha
+    solution = solve(levels, options.backend, **kwargs)
+    return solution.x, solution
+
+
+def _formula_velocity(order: Levels, tick: Tick, options: ControlOptions) -> NDArray[np.float64]:
+    """The lecture's obstacle strategies: primary task + collision limits, then the rest.
+
+    The primary task is the highest level holding a goal task; the collision
+    limits' terms (:meth:`hqp.tasks.Limit.obstacle_terms`) are merged; the
+    other task levels (posture, ...) follow, in stack order, in the null space
+    of both by the augmented recursion; the other limits (joint limits, a
+    support polygon), which the formulas know nothing of, scale the result
+    down uniformly until their rows hold (:func:`_scale_into`).
+    """
+    nv = tick.state.model.nv
+    limits = [t for level in order for t in level if isinstance(t, Limit)]
+    terms_list = []
+    bounds = []
+    for limit in limits:
+        terms = limit.obstacle_terms(tick)
+        if terms is None:
+            bounds.append(limit)
+        else:
+            terms_list.append(terms)
+    levels = [[t for t in level if isinstance(t, Task)] for level in order]
+    primary = next((lv for lv in levels if any(t.kind == "goal" for t in lv)), None)
+    if primary is None:
+        raise InvalidOptionError("the lecture's obstacle formulas need a goal task to track")
+    others = [lv for lv in levels if lv and lv is not primary]
+    first = build_level(primary, tick, projector=True)
+    J, xd = first.A, first.b
+    terms = ObstacleTerms.merge(terms_list, nv)
+    d_min = float(terms.distances.min()) if terms.distances.size else math.inf
+    lam = transition_lambda(d_min, d_m=options.d_m, n=options.n)
+    v = obstacle_velocity(
+        options.obstacle_formula,  # type: ignore[arg-type]  # not None on this path
+        J,
+        xd,
+        J_o=terms.J_o,
+        xd_o=terms.xd_o,
+        J_do=terms.J_do,
+        xd_do=terms.xd_do,
+        lambda_=lam,
+    )
+    J_A = np.vstack([J, terms.J_do])
+    for items in others:
+        level = build_level(items, tick, projector=True)
+        N_A = nullspace_projector(J_A)
+        v = v + pinv(level.A @ N_A) @ (level.b - level.A @ v)
+        J_A = np.vstack([J_A, level.A])
+    for limit in bounds:
+        v = _scale_into(v, limit, tick)
+    return v
+
+
+def _scale_into(v: NDArray[np.float64], limit: Limit, tick: Tick) -> NDArray[np.float64]:
+    """Scale ``v`` down uniformly until it meets the limit's rows (keeps its direction).
+
+    Scaling, unlike clipping each joint, keeps ``J v`` parallel to the task
+    velocity the formula asked for. Rows that 0 itself breaks (a joint
+    outside its range) cannot be met by scaling: a selection row (one joint)
+    is then clipped, other rows are left as they are.
+    """
+    con = limit.constraint(tick)
+    values = con.C @ v
+    scale = 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        over = (values > con.upper) & (con.upper >= 0)
+        under = (values < con.lower) & (con.lower <= 0)
+        if over.any():
+            scale = min(scale, float(np.min(con.upper[over] / values[over])))
+        if under.any():
+            scale = min(scale, float(np.min(con.lower[under] / values[under])))
+    v = v * max(scale, 0.0)
+    unit = (np.abs(con.C).sum(axis=1) == 1.0) & (np.abs(con.C).max(axis=1) == 1.0)
+    if unit.any():
+        joints = np.abs(con.C[unit]).argmax(axis=1)
+        v[joints] = np.clip(v[joints], con.lower[unit], con.upper[unit])
+    return v
+
+
+def _report(order: Levels, state: RobotState) -> tuple[dict[str, float], float]:
+    """Every entry's figure (task error, limit violation) and the smallest watched distance."""
+    errors: dict[str, float] = {}
+    d_min = math.inf
+    for level in order:
+        for item in level:
+            m = item.measure(state)
+            errors[item.name] = m.error
+            d_min = min(d_min, m.min_distance)
+    return errors, d_min
+
+
+def _order_names(order: Levels) -> tuple[tuple[str, ...], ...]:
+    return tuple(tuple(t.name for t in level) for level in order)
+
+
+def step(
+    robot: Robot,
+    stack: Stack,
+    q: ArrayLike,
+    *,
+    dt: float,
+    previous_velocity: ArrayLike | None = None,
+    **options: Any,
+) -> StepResult:
+    """One differential step of ``stack`` from configuration ``q`` (stateless).
+
+    One kinematics pass (``robot.state(q)``), every active entry's rows, one
+    solve, ``q_next = q ⊕ v dt`` (``pinocchio.integrate``). Nothing is kept
+    between calls but what the stack itself holds (targets, obstacles).
+
+    Args:
+        robot: The robot.
+        stack: Its tasks and limits by priority (validated against ``robot``).
+        q: Configuration (nq,).
+        dt: Step (s), > 0: the period the limits' rows are computed for.
+        previous_velocity: The joint velocity (nv,) of the previous step, for
+            acceleration limits (zero if ``None``).
+        **options: Fields of :class:`ControlOptions` (backend, solver, damping, ...).
+
+    Raises:
+        hqp.errors.InvalidConfigurationError: Malformed ``q`` or ``previous_velocity``.
+        hqp.errors.InvalidOptionError: A bad option or period.
+    """
+    opts = ControlOptions(**options).validated()
+    dt = positive(dt, "dt")
+    q = robot.check_configuration(q)
+    v_prev = (
+        None
+        if previous_velocity is None
+        else robot.check_velocity(previous_velocity, "previous_velocity")
+    )
+    stack.bind(robot)
+    _, order = stack.snapshot()
+    state = robot.state(q)
+    tick = Tick(state, dt, v_prev)
+    t0 = time.perf_counter()
+    v, solution = _velocity(order, tick, opts)
+    solve_time = time.perf_counter() - t0
+    errors, d_min = _report(order, state)
+    return StepResult(
+        q=robot.integrate(q, v, dt),
+        v=v,
+        solution=solution,
+        errors=errors,
+        min_distance=d_min,
+        solve_time=solve_time,
+        order=_order_names(order),
+    )
+
+
+class Controller:
+    """Runs a stack on a robot, one tick at a time.
+
+    Every tick: one kinematics pass (``robot.state(q)``), every active entry's
+    rows read from it, one solve, ``q_next = q ⊕ v dt`` (``pinocchio.integrate``).
+    The velocity applied is kept for the next tick's acceleration limits.
+    When the stack's order or active entries, or the options, change, the
+    joint velocity is blended from the old solution to the new one over
+    ``blend_time`` seconds (a raised-cosine ramp), so a switch never makes it
+    jump; both solutions are computed with the same previous velocity, so
+    acceleration limits hold through the blend.
+
+    Args:
+        robot: The robot.
+        stack: The tasks and limits, by priority; bound to ``robot`` (every
+            entry, now and later, is validated against it).
+        dt: Control period (s).
+        blend_time: Duration of the blend after a switch (s); 0 to switch at once.
+        **options: Fields of :class:`ControlOptions` (backend, solver, ...).
+
+    Raises:
+        InvalidOptionError: A bad option or period.
+        HQPError: An entry of the stack does not fit the robot.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        stack: Stack,
+        *,
+        dt: float = 0.01,
+        blend_time: float = 0.3,
+        **options: Any,
+    ) -> None:
+        if not isinstance(stack, Stack):
+            raise InvalidOptionError(
+                f"stack must be an hqp.tasks.Stack, got {type(stack).__name__}"
+            )
+        self.robot = robot
+        self.stack = stack
+        self.dt = positive(dt, "dt")
+        self.blend_time = non_negative(blend_time, "blend_time (s)")
+        self._options = ControlOptions(**options).validated()
+        stack.bind(robot)
+        version, order = stack.snapshot()
+        self._current = (version, self._options)
+        self._current_order = order
+        self._previous: tuple[Levels, ControlOptions] | None = None
+        self._blend_elapsed = 0.0
+        self._v = np.zeros(robot.nv)
+        self._started = False
+
+    @property
+    def options(self) -> ControlOptions:
+        """The options in force."""
+        return self._options
+
+    def configure(self, **changes: Any) -> None:
+        """Change options (validated first; bad options change nothing). Blends like a reorder."""
+        self._options = replace(self._options, **changes).validated()
+
+    @property
+    def velocity(self) -> NDArray[np.float64]:
+        """The joint velocity of the last tick (nv,)."""
+        return self._v.copy()
+
+    def reset(self, velocity: ArrayLike | None = None) -> None:
+        """Forget the previous velocity (or set it, e.g. a robot already moving) and any blend."""
+        self._v = (
+            np.zeros(self.robot.nv) if velocity is None else self.robot.check_velocity(velocity)
+        )
+        self._started = velocity is not None
+        self._previous = None
+
+    def levels(self, state: RobotState, order: Levels | None = None, *, projector: bool = False):
+        """The :class:`hqp.Level` list of ``order`` (default: the active levels) at ``state``."""
+        order = self.stack.snapshot()[1] if order is None else order
+        tick = Tick(state, self.dt, self._v if self._started else None)
+        return build_levels(order, tick, projector=projector)
+
+    def step(self, q: ArrayLike) -> StepResult:
+        """One tick from configuration ``q`` (nq,).
+
+        Raises:
+            hqp.errors.InvalidConfigurationError: ``q`` of the wrong size or not finite.
+        """
+        q = self.robot.check_configuration(q)
+        state = self.robot.state(q)
+        version, order = self.stack.snapshot()
+        signature = (version, self._options)
+        if signature != self._current:
+            if self.blend_time > 0:
+                self._previous = (self._current_order, self._current[1])
+                self._blend_elapsed = 0.0
+            self._current = signature
+            self._current_order = order
+
+        tick = Tick(state, self.dt, self._v if self._started else None)
+        t0 = time.perf_counter()
+        v, solution = _velocity(order, tick, self._options)
+        s = 1.0
+        if self._previous is not None:
+            self._blend_elapsed += self.dt
+            s = min(1.0, self._blend_elapsed / self.blend_time)
+            if s >= 1.0:
+                self._previous = None
+            else:
+                v_old, _ = _velocity(self._previous[0], tick, self._previous[1])
+                w = 0.5 - 0.5 * math.cos(math.pi * s)  # raised cosine: zero slope at both ends
+                v = (1 - w) * v_old + w * v
+        solve_time = time.perf_counter() - t0
+
+        errors, d_min = _report(order, state)
+        self._v = v
+        self._started = True
+        return StepResult(
+            q=self.robot.integrate(q, v, self.dt),
+            v=v,
+            solution=solution,
+            errors=errors,
+            min_distance=d_min,
+            solve_time=solve_time,
+            blend=s,
+            order=_order_names(order),
+        )

@@ -1,0 +1,87 @@
+"""From a stack's entries to the solver's levels: one :class:`hqp.Level` per priority level.
+
+Tasks give equality rows (scaled by ``√weight``, so a level minimises
+``Σ weight_i ||J_i q̇ − ẋ_i||²``); limits give inequality rows, or, for the
+projector backends, their escape rows where they have them. This is the one
+place where rows of a tick become solver input.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from hqp.errors import InvalidHierarchyError
+from hqp.level import Level
+from hqp.tasks import Limit, StackItem, Task, Tick
+from hqp.tasks.stack import Levels
+
+__all__ = ["build_level", "build_levels", "level_name"]
+
+
+def level_name(items: Sequence[StackItem]) -> str:
+    """The name of a level in results: its entries' names joined by ``" + "``."""
+    return " + ".join(t.name for t in items)
+
+
+def build_level(items: Sequence[StackItem], tick: Tick, *, projector: bool = False) -> Level:
+    """One level from its entries' rows at ``tick`` (zero rows allowed).
+
+    Args:
+        items: The entries sharing the level.
+        tick: The tick's state, period and previous velocity.
+        projector: Rows for a projector backend: limits give their escape
+            rows where they have them (:meth:`hqp.tasks.Limit.escape_objective`).
+    """
+    nv = tick.state.model.nv
+    A: list[np.ndarray] = []
+    b: list[np.ndarray] = []
+    C: list[np.ndarray] = []
+    lo: list[np.ndarray] = []
+    hi: list[np.ndarray] = []
+    for item in items:
+        if isinstance(item, Task):
+            obj = item.objective(tick)
+            if item.weight != 1.0:
+                w = math.sqrt(item.weight)
+                A.append(w * obj.A)
+                b.append(w * obj.b)
+            else:
+                A.append(obj.A)
+                b.append(obj.b)
+            continue
+        if not isinstance(item, Limit):
+            raise InvalidHierarchyError(
+                f"{item!r} is neither an hqp.tasks.Task nor an hqp.tasks.Limit"
+            )
+        escape = item.escape_objective(tick) if projector else None
+        if escape is not None:
+            A.append(escape.A)
+            b.append(escape.b)
+            continue
+        con = item.constraint(tick)
+        C.append(con.C)
+        lo.append(con.lower)
+        hi.append(con.upper)
+    name = level_name(items)
+    if A and C:
+        return Level(
+            np.vstack(A),
+            np.concatenate(b),
+            C=np.vstack(C),
+            lower=np.concatenate(lo),
+            upper=np.concatenate(hi),
+            name=name,
+        )
+    if C:
+        return Level(C=np.vstack(C), lower=np.concatenate(lo), upper=np.concatenate(hi), name=name)
+    if A:
+        return Level(np.vstack(A), np.concatenate(b), name=name)
+    return Level(np.zeros((0, nv)), np.zeros(0), name=name)
+
+
+def build_levels(order: Levels, tick: Tick, *, projector: bool = False) -> list[Level]:
+    """The levels of ``order`` (highest priority first) at ``tick``."""
+    return [build_level(items, tick, projector=projector) for items in order]

@@ -1,0 +1,263 @@
+"""``hqp.solve``: one function over every backend."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from hqp._checks import in_interval, non_negative, positive
+from hqp.backends._equality import INEQUALITY_NOTE, solve_with_active_set
+from hqp.backends.augmented import augmented
+from hqp.backends.cascade import solve_cascade
+from hqp.backends.dls import dls_extended, priority_dls
+from hqp.backends.extended import extended
+from hqp.backends.successive import successive
+from hqp.errors import (
+    InvalidHierarchyError,
+    InvalidOptionError,
+    UnknownBackendError,
+)
+from hqp.level import Level
+from hqp.qp import DEFAULT_SOLVER, check_solver
+from hqp.solution import LevelResult, LevelStatus, Solution
+
+#: Every backend :func:`solve` accepts. ``"hqp"`` is the strict QP cascade;
+#: the others are the lecture's projector methods, kept as references.
+BACKENDS: tuple[str, ...] = (
+    "hqp",
+    "successive",
+    "augmented",
+    "extended",
+    "dls_extended",
+    "priority_dls",
+)
+
+#: Damping λ of the DLS backends when none is given.
+DEFAULT_DAMPING = 0.1
+#: Residual and violation below which a level counts as satisfied.
+DEFAULT_TOLERANCE = 1e-6
+
+# Which keyword options each backend takes (others are refused, not ignored).
+_OPTIONS: dict[str, frozenset[str]] = {
+    "hqp": frozenset({"solver", "damping"}),
+    "successive": frozenset({"alpha"}),
+    "augmented": frozenset(),
+    "extended": frozenset(),
+    "dls_extended": frozenset({"damping"}),
+    "priority_dls": frozenset({"damping", "priority_weights"}),
+}
+
+
+def solve(
+    levels: Sequence[Level],
+    backend: str = "hqp",
+    *,
+    solver: str | None = None,
+    damping: float | None = None,
+    priority_weights: Sequence[float] | None = None,
+    alpha: float | None = None,
+    tolerance: float = DEFAULT_TOLERANCE,
+) -> Solution:
+    """Solve a hierarchy of levels, highest priority first.
+
+    Args:
+        levels: The hierarchy; all levels must have the same number of columns.
+        backend: One of :data:`BACKENDS`.
+        solver: QP solver of backend ``"hqp"``, by its qpsolvers name
+            (default ``"proxqp"``); see :func:`hqp.installed_solvers`.
+        damping: λ of ``"dls_extended"`` and ``"priority_dls"`` (default 0.1);
+            for ``"hqp"``, the per-level damping of the step (default 0: the
+            exact lexicographic optimum; see :func:`hqp.backends.cascade.solve_cascade`).
+        priority_weights: ``(p₁, …, p_k)`` of ``"priority_dls"``, one positive
+            weight per level, smaller = higher priority (default ``10**i``).
+        alpha: Soft-priority blend α in [0, 1] of ``"successive"`` (default 1).
+        tolerance: Residual/violation threshold for a level to count as satisfied.
+
+    Returns:
+        A :class:`Solution`; ``solution.x`` is the result. A level that cannot
+        be met is reported, not raised: see :attr:`LevelResult.status`.
+
+    Raises:
+        InvalidHierarchyError: Empty hierarchy, a non-``Level`` entry, or
+            levels of different widths.
+        UnknownBackendError: ``backend`` not in :data:`BACKENDS`.
+        UnknownSolverError: ``solver`` unknown or not installed.
+        InvalidOptionError: An option out of range or not taken by ``backend``.
+    """
+    levels = _check_levels(levels)
+    if backend not in BACKENDS:
+        raise UnknownBackendError(f"unknown backend {backend!r}; choose one of {list(BACKENDS)}")
+    given = {
+        k
+        for k, v in {
+            "solver": solver,
+            "damping": damping,
+            "priority_weights": priority_weights,
+            "alpha": alpha,
+        }.items()
+        if v is not None
+    }
+    extra = given - _OPTIONS[backend]
+    if extra:
+        takes = sorted(_OPTIONS[backend]) or "no options"
+        raise InvalidOptionError(
+            f"backend {backend!r} does not take {sorted(extra)}; it takes {takes}"
+        )
+    tolerance = positive(tolerance, "tolerance")
+
+    notes: list[str] = []
+    if backend == "hqp":
+        qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
+        lam = 0.0 if damping is None else non_negative(damping, "damping")
+        t0 = time.perf_counter()
+        cascade = solve_cascade(levels, solver=qp_solver, damping=lam)
+        elapsed = time.perf_counter() - t0
+        if cascade.failed:
+            notes.append(
+                f"QP solver {qp_solver!r} failed on level(s) {cascade.failed}; those "
+                "levels were skipped and the higher levels' solution kept"
+            )
+        fallbacks = {
+            k: used for k, used in enumerate(cascade.solvers) if used not in (None, qp_solver)
+        }
+        if fallbacks:
+            notes.append(
+                f"QP solver {qp_solver!r} failed on level(s) {sorted(fallbacks)}; solved "
+                f"with the fallback solver(s) {fallbacks}"
+            )
+        if not cascade.minimum_norm:
+            notes.append(
+                f"QP solver {qp_solver!r} failed on the final minimum-norm step: x is a "
+                "lexicographic optimum but not necessarily the smallest one"
+            )
+        results = _results(
+            levels,
+            cascade.x,
+            tolerance,
+            unmet="best_effort",
+            methods=cascade.methods,
+            solvers=cascade.solvers,
+            times=cascade.times,
+            failed=set(cascade.failed),
+        )
+        return Solution(cascade.x, results, backend, qp_solver, elapsed, tolerance, tuple(notes))
+
+    method = _projector_method(backend, levels, damping, priority_weights, alpha)
+    t0 = time.perf_counter()
+    x, active = solve_with_active_set(levels, method)
+    elapsed = time.perf_counter() - t0
+    if any(lv.n_ineq for lv in levels):
+        notes.append(INEQUALITY_NOTE)
+    results = _results(
+        levels,
+        x,
+        tolerance,
+        unmet="unsatisfied",
+        methods=["projector"] * len(levels),
+        active=active,
+    )
+    return Solution(x, results, backend, None, elapsed, tolerance, tuple(notes))
+
+
+def _check_levels(levels: Any) -> tuple[Level, ...]:
+    if isinstance(levels, Level):
+        raise InvalidHierarchyError("levels must be a sequence of Level, got a single Level")
+    try:
+        levels = tuple(levels)
+    except TypeError:
+        raise InvalidHierarchyError(
+            f"levels must be a sequence of Level, got {type(levels).__name__}"
+        ) from None
+    if not levels:
+        raise InvalidHierarchyError("the hierarchy is empty: give at least one Level")
+    for i, lv in enumerate(levels):
+        if not isinstance(lv, Level):
+            raise InvalidHierarchyError(f"levels[{i}] is a {type(lv).__name__}, not a Level")
+    n = levels[0].n
+    for i, lv in enumerate(levels):
+        if lv.n != n:
+            label = f" ({lv.name!r})" if lv.name else ""
+            raise InvalidHierarchyError(
+                f"levels[{i}]{label} has {lv.n} columns but levels[0] has {n}"
+            )
+    return levels
+
+
+def _projector_method(
+    backend: str,
+    levels: tuple[Level, ...],
+    damping: float | None,
+    priority_weights: Sequence[float] | None,
+    alpha: float | None,
+):
+    if backend == "successive":
+        a = 1.0 if alpha is None else in_interval(alpha, "alpha", 0.0, 1.0)
+        return lambda tasks: successive(tasks, alpha=a)
+    if backend == "augmented":
+        return augmented
+    if backend == "extended":
+        return extended
+    lam = DEFAULT_DAMPING if damping is None else non_negative(damping, "damping")
+    if backend == "dls_extended":
+        return lambda tasks: dls_extended(tasks, damping=lam)
+    if priority_weights is None:
+        weights = tuple(10.0**i for i in range(len(levels)))
+    else:
+        try:
+            weights = tuple(float(w) for w in priority_weights)
+        except (TypeError, ValueError):
+            raise InvalidOptionError(
+                f"priority_weights must be a sequence of numbers, got {priority_weights!r}"
+            ) from None
+        if len(weights) != len(levels):
+            raise InvalidOptionError(
+                f"priority_weights has {len(weights)} entries for {len(levels)} levels"
+            )
+        bad = [i for i, w in enumerate(weights) if not (math.isfinite(w) and w > 0)]
+        if bad:
+            raise InvalidOptionError(
+                f"priority_weights[{bad[0]}] = {weights[bad[0]]} must be positive and finite"
+            )
+    return lambda tasks: priority_dls(tasks, damping=lam, priority_weights=weights)
+
+
+def _results(
+    levels: tuple[Level, ...],
+    x: np.ndarray,
+    tolerance: float,
+    *,
+    unmet: LevelStatus,
+    methods: list[str],
+    solvers: list[str | None] | None = None,
+    times: list[float] | None = None,
+    active: list[int] | None = None,
+    failed: set[int] = frozenset(),
+) -> tuple[LevelResult, ...]:
+    out = []
+    for i, lv in enumerate(levels):
+        res, viol = lv.residual(x), lv.violation(x)
+        status: LevelStatus
+        if i in failed:
+            status = "solver_failure"
+        elif res <= tolerance and viol <= tolerance:
+            status = "satisfied"
+        else:
+            status = unmet
+        out.append(
+            LevelResult(
+                index=i,
+                name=lv.name,
+                residual=res,
+                violation=viol,
+                status=status,
+                method=methods[i],
+                solver=None if solvers is None else solvers[i],
+                active_inequalities=0 if active is None else active[i],
+                solve_time=0.0 if times is None else times[i],
+            )
+        )
+    return tuple(out)

@@ -1,0 +1,153 @@
+"""Joint position, velocity and acceleration limits as inequality rows on q̇."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hqp._checks import as_vector, non_negative, positive
+from hqp.errors import InvalidOptionError
+from hqp.robots import Robot, RobotState
+
+from .base import Constraint, Limit, Tick, selection
+
+__all__ = ["JointLimit"]
+
+
+class JointLimit(Limit):
+    """Keep the joints inside their limits over the next control period ``dt``.
+
+    For each joint velocity ``i`` (revolute, prismatic or continuous; a
+    floating base is free), rows on ``q̇_i``::
+
+        max(−v_max,  rate · (q_min − q),  q̇_prev − a_max dt)
+          ≤ q̇_i ≤
+        min( v_max,  rate · (q_max − q),  q̇_prev + a_max dt)
+
+    The position terms exist for joints with finite limits (not for
+    continuous joints). With ``rate = 1/dt`` (the default ``gain=None``) the
+    position bound is the exact one for the step, ``q_min ≤ q + q̇ dt ≤
+    q_max``; a smaller ``gain`` approaches the limit more gently. The
+    acceleration rows read the previous joint velocity from the
+    :class:`~hqp.tasks.Tick` (zero at the first tick). When ``q`` is already
+    outside its range the position bound asks to come back: where position
+    and velocity/acceleration bounds conflict, the position bound wins, so
+    the rows stay consistent (``lower ≤ upper``).
+
+    Args:
+        robot: The robot (limits from its model).
+        velocity: Include the velocity limits.
+        acceleration: Acceleration limit(s) (rad/s² or m/s²), a scalar or one
+            per joint velocity; ``None`` for none.
+        gain: Rate of approach to the position limits (1/s); ``None`` for ``1/dt``.
+        margin: Guard band inside each position limit (rad or m): a QP solution
+            meets its bounds to ~1e-12, and the limits must hold exactly.
+        name: Name in the stack.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        velocity: bool = True,
+        acceleration: ArrayLike | None = None,
+        gain: float | None = None,
+        margin: float = 1e-6,
+        name: str = "joint limits",
+    ) -> None:
+        super().__init__(name=name)
+        self.gain = None if gain is None else positive(gain, f"limit {name!r}: gain")
+        margin = non_negative(margin, f"limit {name!r}: margin")
+        self._robot_name, self._nq, self._nv = robot.name, robot.nq, robot.nv
+        self._iv = robot.joint_velocity_indices
+        bounded = robot.joint_position_bounded
+        self._bounded = bounded
+        self._iq = robot.joint_position_indices[bounded]
+        self._lo = robot.position_lower[self._iq] + margin
+        self._hi = robot.position_upper[self._iq] - margin
+        self._vmax = robot.velocity_limit[self._iv] if velocity else np.full(self._iv.size, np.inf)
+        if acceleration is None:
+            self.acceleration = None
+        else:
+            a = as_vector(
+                acceleration,
+                f"limit {name!r}: acceleration (rad/s²)",
+                error=InvalidOptionError,
+                size=self._iv.size,
+            )
+            if not np.all(a > 0):
+                raise InvalidOptionError(
+                    f"limit {name!r}: acceleration limits must be > 0, got {acceleration!r}"
+                )
+            self.acceleration = a
+        self._S = selection(self._iv, self._nv)
+        self._S.setflags(write=False)
+
+    def validate(self, robot: Robot) -> None:
+        """The robot must have the model this limit was built for (same nq, nv)."""
+        if (robot.nq, robot.nv) != (self._nq, self._nv):
+            raise InvalidOptionError(
+                f"limit {self.name!r} was built for {self._robot_name} (nv={self._nv}), "
+                f"not {robot.name} (nv={robot.nv})"
+            )
+
+    @property
+    def velocity_indices(self) -> NDArray[np.intp]:
+        """Indices in ``v`` of the joint velocities bounded, in row order."""
+        return self._iv
+
+    def bounds(
+        self, state: RobotState, *, dt: float, previous_velocity: ArrayLike | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(lower, upper)`` on the joint velocities (rad/s or m/s), in row order.
+
+        Args:
+            state: The tick's kinematics.
+            dt: Control period (s).
+            previous_velocity: The velocity (nv,) of the previous period (zero if ``None``).
+        """
+        dt = positive(dt, "dt")
+        rate = 1.0 / dt if self.gain is None else self.gain
+        lo_pos = np.full(self._iv.size, -np.inf)
+        hi_pos = np.full(self._iv.size, np.inf)
+        q = state.q[self._iq]
+        lo_pos[self._bounded] = rate * (self._lo - q)
+        hi_pos[self._bounded] = rate * (self._hi - q)
+        others_lo, others_hi = -self._vmax, self._vmax
+        if self.acceleration is not None:
+            v = (
+                np.zeros(self._iv.size)
+                if previous_velocity is None
+                else np.asarray(previous_velocity, dtype=float)[self._iv]
+            )
+            others_lo = np.maximum(others_lo, v - self.acceleration * dt)
+            others_hi = np.minimum(others_hi, v + self.acceleration * dt)
+            # Moving faster than v_max + a_max dt: the velocity limit wins over
+            # the acceleration limit (brake to the nearest allowed velocity).
+            braking = others_lo > others_hi
+            if braking.any():
+                nearest = np.clip(v, -self._vmax, self._vmax)
+                others_lo = np.where(braking, nearest, others_lo)
+                others_hi = np.where(braking, nearest, others_hi)
+        lower = np.maximum(lo_pos, others_lo)
+        upper = np.minimum(hi_pos, others_hi)
+        # Where the position bound conflicts with the velocity/acceleration ones
+        # (outside the range, or braking harder than allowed), positions win:
+        # take the point of the position interval nearest the others.
+        conflict = lower > upper
+        if conflict.any():
+            value = np.where(hi_pos < others_lo, hi_pos, lo_pos)
+            lower = np.where(conflict, value, lower)
+            upper = np.where(conflict, value, upper)
+        return lower, upper
+
+    def constraint(self, tick: Tick) -> Constraint:
+        """Rows ``lower ≤ q̇_i ≤ upper`` (see the class docstring)."""
+        lower, upper = self.bounds(tick.state, dt=tick.dt, previous_velocity=tick.previous_velocity)
+        return Constraint(self._S, lower, upper)
+
+    def violation(self, state: RobotState) -> float:
+        """Largest distance of a joint outside its range (rad or m; 0 when all are inside)."""
+        q = state.q[self._iq]
+        outside = np.maximum(self._lo - q, 0.0) + np.maximum(q - self._hi, 0.0)
+        return float(outside.max()) if outside.size else 0.0
