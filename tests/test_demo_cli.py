@@ -16,6 +16,7 @@ import pytest
 
 import hqp
 from hqp import cli
+from hqp.demos import cli as demo_cli
 
 SCENES = ("panda", "planar", "dual_arm", "humanoid")
 
@@ -75,17 +76,17 @@ def test_the_console_script_is_installed_next_to_the_interpreter():
 
 def test_run_demo_listens_on_127_0_0_1_only_by_default(monkeypatch, capsys):
     servers = []
-    real = cli.start_server
+    real = demo_cli.start_server
 
     def recording(host, port):
         servers.append((host, real(host, port)))
         return servers[-1][1]
 
-    monkeypatch.setattr(cli, "start_server", recording)
+    monkeypatch.setattr(demo_cli, "start_server", recording)
     args = cli.build_parser().parse_args(["demo", "planar", "--port", "0"])
     stop = threading.Event()
     codes = []
-    worker = threading.Thread(target=lambda: codes.append(cli.run_demo(args, stop=stop)))
+    worker = threading.Thread(target=lambda: codes.append(demo_cli.run_demo(args, stop=stop)))
     worker.start()
     try:
         deadline = time.monotonic() + 30
@@ -141,6 +142,6 @@ def test_ctrl_c_stops_the_demo_process_cleanly_within_5_seconds():
 def test_hqp_demo_refuses_a_rate_of_0_hz_with_status_2_before_starting_a_server(
     monkeypatch, capsys
 ):
-    monkeypatch.setattr(cli, "start_server", lambda *a: pytest.fail("server started"))
+    monkeypatch.setattr(demo_cli, "start_server", lambda *a: pytest.fail("server started"))
     assert cli.main(["demo", "--rate", "0"]) == 2
     assert "--rate must be between 1 and 2000 Hz" in capsys.readouterr().err

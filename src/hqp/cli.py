@@ -1,61 +1,26 @@
-"""The ``hqp`` command line: ``hqp demo [scene]`` starts the interactive browser demo."""
+"""The ``hqp`` command: a thin dispatcher over the commands of the layers above the core.
+
+Each command lives with what it runs and is imported only to register its
+arguments (cheap); what it runs is imported when it runs:
+
+- ``hqp demo``: the browser demo (:mod:`hqp.demos.cli`).
+"""
 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import textwrap
-import threading
 from collections.abc import Sequence
-from typing import Any
 
 import hqp
 
-SCENE_HELP = {
-    "panda": "Franka Panda with its meshes: drag the end-effector target and two obstacle "
-    "spheres, add or remove obstacles (default)",
-    "planar": "the lecture's 2-D case: a redundant planar arm, a target and an obstacle "
-    "(priority swap, the alpha-blend of backend 'successive')",
-    "dual_arm": "two Pandas: drag the master's target, the slave keeps its pose relative to "
-    "the master and both avoid each other",
-    "humanoid": "Unitree G1 on a floating base: feet held, CoM kept over the support polygon "
-    "while you drag a hand target",
-}
-
-DEMO_DESCRIPTION = """\
-Start the interactive demo in a local web server and print its URL; open it in a
-browser (several tabs see the same robot). Stop with Ctrl-C.
-
-scenes:
-{scenes}
-
-In the page: a Scene dropdown switches scenes; the Solver folder picks the backend
-(every entry of hqp.BACKENDS), the obstacle formulation of the projector backends
-(stacked levels, exact, redefined space, approximate, task-priority transition) and
-the QP solver of backend 'hqp'; Priorities lists the stack's levels with up/down
-buttons and presets such as 'tracking over obstacle' / 'obstacle over tracking'
-(switches are blended by the controller); Parameters holds gains, safety and
-influence distances, alpha, lambda(d)'s d_m and n, damping, control rate and blend
-time; Readouts plots each task's error, the smallest distance, solve and tick time
-and the achieved loop rate. Drag the gizmos in the 3-D view to move targets and
-obstacles; the target turns orange when the robot cannot reach it.
-
-The server listens on 127.0.0.1 (this machine only) unless you pass --host; use
---host 0.0.0.0 to let other machines connect (anyone who can reach the port can
-drive the demo).
-"""
-
-
-def _scene_list() -> str:
-    return "\n".join(
-        textwrap.fill(text, 84, initial_indent=f"  {name:<10}", subsequent_indent=" " * 12)
-        for name, text in SCENE_HELP.items()
-    )
+__all__ = ["build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``hqp`` command."""
+    """The argument parser of the ``hqp`` command, with every command registered."""
+    from hqp.demos import cli as demo_cli
+
     parser = argparse.ArgumentParser(
         prog="hqp",
         description="hqp: prioritised (hierarchical) task control of redundant robots.",
@@ -63,121 +28,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"hqp {hqp.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    demo = sub.add_parser(
-        "demo",
-        help="start the interactive browser demo (scenes: " + ", ".join(SCENE_HELP) + ")",
-        description=DEMO_DESCRIPTION.format(scenes=_scene_list()),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    demo.add_argument(
-        "scene", nargs="?", default="panda", choices=list(SCENE_HELP),
-        help="scene to start with (default: panda)",
-    )  # fmt: skip
-    demo.add_argument(
-        "--host", default="127.0.0.1",
-        help="address to listen on (default: 127.0.0.1, this machine only)",
-    )  # fmt: skip
-    demo.add_argument(
-        "--port", type=int, default=8080,
-        help="port to listen on (default: 8080; the next free one if taken; 0: any free port)",
-    )  # fmt: skip
-    demo.add_argument("--rate", type=float, default=100.0, help="control rate in Hz (default: 100)")
-    demo.add_argument(
-        "--backend", default="hqp", choices=list(hqp.BACKENDS),
-        help="solver backend to start with (default: hqp)",
-    )  # fmt: skip
-    demo.add_argument(
-        "--obstacles", type=int, default=2, metavar="N",
-        help="number of obstacle spheres in the panda scene (default: 2)",
-    )  # fmt: skip
-    demo.add_argument(
-        "--animate", action="store_true", help="move the target on a circle from the start"
-    )
-    demo.add_argument(
-        "--full-rendering", action="store_true",
-        help="draw with viser's environment map and shadows (nicer; needs a GPU in the "
-        "browser, software WebGL draws it about 3x slower); also a checkbox in the page",
-    )  # fmt: skip
-    demo.add_argument(
-        "--measure", type=float, default=None, metavar="SECONDS",
-        help="run for SECONDS (after 1 s of warm-up) with the target animated, print the "
-        "achieved loop rate and tick-time percentiles, and exit",
-    )  # fmt: skip
+    demo_cli.add_parser(sub)
     return parser
 
 
-def start_server(host: str, port: int) -> Any:
-    """A viser server on ``host:port``, host always explicit (viser's default is 0.0.0.0)."""
-    import viser
-
-    return viser.ViserServer(host=host, port=port, verbose=False)
-
-
-def run_demo(args: argparse.Namespace, *, stop: threading.Event | None = None) -> int:
-    """Start the demo described by parsed ``args``; block until Ctrl-C (or ``stop`` is set)."""
-    if args.obstacles < 0:
-        print("hqp demo: --obstacles must be >= 0", file=sys.stderr)
-        return 2
-    if not 1.0 <= args.rate <= 2000.0:
-        print(f"hqp demo: --rate must be between 1 and 2000 Hz, got {args.rate:g}", file=sys.stderr)
-        return 2
-    from hqp.demos import build_app
-
-    server = start_server(args.host, args.port)
-    app = None
-    try:
-        app = build_app(
-            args.scene, server, rate=args.rate, obstacles=args.obstacles,
-            backend=args.backend, animate=args.animate or args.measure is not None,
-            light_rendering=not args.full_rendering,
-        )  # fmt: skip
-        url_host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
-        print(
-            f"hqp demo '{args.scene}' running at http://{url_host}:{server.get_port()}/", flush=True
-        )
-        if args.host not in ("127.0.0.1", "localhost", "::1"):
-            print(f"  listening on {args.host}: other machines can connect", flush=True)
-        stop = stop or threading.Event()
-        if args.measure is not None:
-            stop.wait(1.0)
-            app.stats.reset()
-            stop.wait(args.measure)
-            print(f"measured ({args.scene}, {len(app.obstacles)} obstacles): "
-                  f"{app.snapshot().describe()}", flush=True)  # fmt: skip
-            return 0
-        print("  press Ctrl-C to stop", flush=True)
-        _wait(stop)
-        return 0
-    except KeyboardInterrupt:
-        return 0
-    finally:
-        if app is not None:
-            app.stop()
-        server.stop()
-        print("hqp demo stopped", flush=True)
-
-
-def _wait(stop: threading.Event) -> None:
-    """Sleep until ``stop`` is set, SIGTERM arrives or Ctrl-C (KeyboardInterrupt) is pressed."""
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    try:
-        while not stop.wait(0.5):
-            pass
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``hqp`` console script."""
+    """Entry point of the ``hqp`` console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "demo":
-        return run_demo(args)
-    parser.print_help()
-    return 0
+    run = getattr(args, "run", None)
+    if run is None:
+        parser.print_help()
+        return 0
+    return run(args)
 
 
 if __name__ == "__main__":  # pragma: no cover

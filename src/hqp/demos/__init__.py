@@ -12,25 +12,44 @@
 
 Scenes (:data:`SCENES`): ``panda`` (default), ``planar``, ``dual_arm``,
 ``humanoid``. The demo only wires a viser page to :mod:`hqp.robots` and
-:mod:`hqp.tasks`; see ``docs/demo.md``.
+:mod:`hqp.tasks` and :mod:`hqp.control`; see ``docs/demo.md``.
+
+The names below are imported on first use, so ``import hqp.demos.cli`` (the
+``hqp demo`` command's arguments) does not load viser or the robots.
 """
 
-from .app import FORMULATIONS, App, Panel, build_app
-from .loop import CommandQueue, FixedRateLoop, LoopSnapshot, LoopStats
-from .scenes import DEFAULT_SCENE, SCENES, Scene, Target, make_scene
+from __future__ import annotations
 
-__all__ = [
-    "DEFAULT_SCENE",
-    "FORMULATIONS",
-    "SCENES",
-    "App",
-    "CommandQueue",
-    "FixedRateLoop",
-    "LoopSnapshot",
-    "LoopStats",
-    "Panel",
-    "Scene",
-    "Target",
-    "build_app",
-    "make_scene",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "FORMULATIONS": ".app",
+    "App": ".app",
+    "Panel": ".app",
+    "build_app": ".app",
+    "CommandQueue": ".loop",
+    "FixedRateLoop": ".loop",
+    "LoopSnapshot": ".loop",
+    "LoopStats": ".loop",
+    "DEFAULT_SCENE": ".scenes",
+    "SCENES": ".scenes",
+    "Scene": ".scenes",
+    "Target": ".scenes",
+    "make_scene": ".scenes",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hqp.demos' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
