@@ -146,7 +146,7 @@ def test_there_are_no_import_cycles_at_import_time():
             if node.startswith(nxt + "."):
                 continue
             if state.get(nxt) == 1:
-                cycles.append(stack[stack.index(nxt) :] + [nxt])
+                cycles.append([*stack[stack.index(nxt) :], nxt])
             elif nxt not in state:
                 dfs(nxt, stack)
         stack.pop()
