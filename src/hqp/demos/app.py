@@ -148,12 +148,12 @@ class App:
     Attributes:
         server: The viser server.
         scene: The current :class:`~hqp.demos.scenes.Scene`.
-        controller: The :class:`~hqp.tasks.Controller` of the scene.
+        controller: The :class:`~hqp.control.Controller` of the scene.
         panel: GUI handles (:class:`Panel`).
         targets: Gizmo handles of ``scene.targets`` (same order).
         obstacles: Draggable obstacles (:class:`ObstacleHandles`).
         stats: Loop timing (:class:`~hqp.demos.loop.LoopStats`).
-        last: The last :class:`~hqp.tasks.StepResult` (``None`` before the first step).
+        last: The last :class:`~hqp.control.StepResult` (``None`` before the first step).
     """
 
     def __init__(

@@ -1,7 +1,7 @@
 """Configuration-space planning for robots with few joints: the lecture's off-line strategy.
 
 The lecture treats obstacle avoidance two ways: on-line, as a control problem
-(:class:`hqp.tasks.ObstacleAvoidance`), and off-line, as path planning in
+(:class:`hqp.tasks.ObstacleLimit`), and off-line, as path planning in
 the configuration space CS (for its 2-link planar arm, ``[-pi, pi] x [-pi, pi]``
 with no joint limits, a torus). The off-line steps are:
 
