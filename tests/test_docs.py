@@ -37,11 +37,19 @@ FIGURES = {
     },
     "docs/robots.md": {
         "arm.nq, len(robot.geometry_names)": (7, 13),
+        "ur10.ee_frame, ur10.nq": ("tool0", 6),  # from_urdf's defaults: the chain's tip
+        "'tip of the longest chain' in ur10.description": True,
+        "list(ball.velocity)": [0.0, 0.1, 0.0],
     },
     "docs/tasks.md": {
         "round(ratio, 3)": 0.358,  # 3.4: ||e|| / ||e(0)|| after 0.2 s
+        "[round(float(x), 4) for x in e0]": [-0.1823, -0.4878],  # desired minus actual
+        "refused.startswith(\"planar has no frame 'hand'\")": True,  # Stack.bind validates
+        "level.name, level.A.shape": ("tracking + soft posture", (6, 4)),  # weights share a level
+        "same": True,  # control.step == the first tick of a Controller
         "res.reason, res.iterations, res.limits_added": ("converged", 27, True),
         "len(path) == res.iterations": True,
+        "out.reason, out.iterations, out.attempts": ("unreachable", 15, 1),
     },
     "docs/theory.md": {
         "round(lam, 6)": 0.25,  # λ(0.2) with d_m = 0.1, n = 2
