@@ -10,6 +10,10 @@ orders them by priority::
     robot = hqp.robots.load("panda")
     ee = tasks.FrameTask(robot.ee_frame, target, mode="pose", gain=2.0)
     stack = tasks.Stack([tasks.JointLimit(robot), ee, tasks.PostureTask(robot, robot.q0)])
+    stack = ee / tasks.PostureTask(robot, robot.q0) << tasks.JointLimit(robot)  # the same levels
+
+``/`` (above), ``+`` (one level), ``w * task`` (weight), ``task % rows`` and
+``stack << limit`` build stacks as expressions (:mod:`hqp.tasks.expressions`).
 
 The controllers that turn a stack into joint velocities or torques are in
 :mod:`hqp.control`. Formulas beside each class: ``docs/tasks.md``.
@@ -20,6 +24,7 @@ from hqp.errors import InvalidTargetError
 from .base import Constraint, Limit, Measurement, Objective, StackItem, Task, Tick
 from .collision import CollisionLimit, ObstacleLimit, SelfCollisionLimit
 from .com import ComTask
+from .expressions import TaskRows, WeightedTask, format_stack, parse_stack
 from .frame import FrameTask, RelativeFrameTask
 from .limits import JointLimit
 from .posture import JointRangeTask, ManipulabilityTask, PostureTask
@@ -47,5 +52,9 @@ __all__ = [
     "StackItem",
     "SupportPolygonLimit",
     "Task",
+    "TaskRows",
     "Tick",
+    "WeightedTask",
+    "format_stack",
+    "parse_stack",
 ]

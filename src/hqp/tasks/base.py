@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -138,6 +138,60 @@ class StackItem(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"
+
+    # ------------------------------------------------------------ expressions
+    # The math of tasks (hqp.tasks.expressions): ``a / b`` (a above b),
+    # ``a + b`` (one level), ``w * a`` (weight in its level), ``a % rows`` (a
+    # row subset), ``s << c`` (c holds for every level). Each builds a new
+    # Stack or view and leaves its operands unchanged.
+
+    #: Let numpy scalars defer to these operators (``np.float64(0.1) * task``).
+    __array_ufunc__ = None
+
+    def __truediv__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("/", self, other)
+
+    def __rtruediv__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("/", other, self)
+
+    def __add__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("+", self, other)
+
+    def __radd__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("+", other, self)
+
+    def __mul__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("*", self, other)
+
+    def __rmul__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("*", other, self)
+
+    def __mod__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("%", self, other)
+
+    def __lshift__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("<<", self, other)
+
+    def __rlshift__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("<<", other, self)
 
 
 class Task(StackItem):

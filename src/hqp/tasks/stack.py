@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 import weakref
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 from hqp.errors import InvalidHierarchyError, InvalidOptionError
 from hqp.robots import Robot
@@ -237,3 +238,61 @@ class Stack:
     def __repr__(self) -> str:
         inactive = f", inactive={sorted(self._inactive)}" if self._inactive else ""
         return f"Stack({self.names()}{inactive})"
+
+    # ------------------------------------------------------------ expressions
+    def __str__(self) -> str:
+        """The expression that builds this stack (:func:`hqp.tasks.expressions.format_stack`)."""
+        from .expressions import format_stack
+
+        return format_stack(self)
+
+    # The math of tasks on whole stacks (see hqp.tasks.expressions): each
+    # operator builds a new Stack of the same entries; this one is unchanged.
+
+    #: Let numpy scalars defer to these operators (``np.float64(0.1) * stack``).
+    __array_ufunc__ = None
+
+    def __truediv__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("/", self, other)
+
+    def __rtruediv__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("/", other, self)
+
+    def __add__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("+", self, other)
+
+    def __radd__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("+", other, self)
+
+    def __mul__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("*", self, other)
+
+    def __rmul__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("*", other, self)
+
+    def __mod__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("%", self, other)
+
+    def __lshift__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("<<", self, other)
+
+    def __rlshift__(self, other: Any) -> Any:
+        from .expressions import apply_operator
+
+        return apply_operator("<<", other, self)
