@@ -79,7 +79,7 @@ def _resolve(obj: Any, name: str, role: str, root: griffe.Module) -> str | None:
     target = _lookup(root, full)
     if target is None:
         return None
-    # ``hqp.solve`` names both a module and the function it defines: a :func: role means the function.
+    # ``hqp.solve`` is a module and the function it defines: a :func: role means the function.
     if role in ("func", "meth", "class") and getattr(target, "is_module", False):
         last = full.rsplit(".", 1)[-1]
         if last in target.members:
@@ -122,7 +122,7 @@ def _comment_docstring(attr: Any) -> None:
         return
     try:
         lines = attr.parent.module.lines if hasattr(attr.parent, "module") else []
-    except Exception:  # noqa: BLE001 - a module without source: nothing to read
+    except Exception:  # a module without source: nothing to read
         return
     block: list[str] = []
     i = attr.lineno - 2
