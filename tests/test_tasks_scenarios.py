@@ -1,4 +1,9 @@
-"""The lecture's scenarios, closed loop: priority swaps, obstacle strategies, CoM, IK."""
+"""The lecture's scenarios, closed loop: priority swaps, obstacle strategies, CoM, IK.
+
+The lecture's examples are the scenarios of :mod:`hqp.scenarios` (the same
+objects ``hqp compare`` runs and the gallery draws); these tests run them as
+stated (no seed) and check the lecture's claims on their traces.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +13,11 @@ import pytest
 from _robot_fixtures import robot
 
 import hqp
-from hqp import control, robots
+import hqp.scenarios as scenarios
+from hqp import control
 from hqp import tasks as T
-
-XY = np.array([True, True, False])
+from hqp.scenarios.balance import inside_polygon
+from hqp.scenarios.kinematic import one_dor_scene
 
 
 def _central_configuration(r, rng, fraction=0.6):
@@ -46,125 +52,59 @@ def test_the_panda_reaches_20_random_reachable_poses_with_the_limits_held_at_eve
     assert max(ticks) < 1000
 
 
-def _planar_run(order, *, ball_at, x, backend="hqp", steps=300, **options):
-    """The 4-link planar arm tracks a target moving down the line ``x`` past a ball.
-
-    Returns per tick: the ball's distance to the arm, the tracking error and the
-    joint-velocity jump from the previous tick.
-    """
-    r = robots.load("planar", n=4, link_length=0.5)
-    ball = robots.Sphere(0.1, position=ball_at, name="ball")
-    track = T.FrameTask("ee", [x, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking")
-    avoid = T.ObstacleLimit([ball], d_safe=0.05, d_influence=0.25, gain=0.5, name="obstacle")
-    by_name = {"tracking": track, "obstacle": avoid}
-    stack = T.Stack(
-        [T.JointLimit(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
-    )
-    ctrl = control.Controller(r, stack, dt=0.01, backend=backend, **options)
-    q = r.q0
-    for _ in range(200):  # settle on the start of the path
-        q = ctrl.step(q).q
-    speed = np.array([0.0, -1.6 / (steps * 0.01), 0.0])
-    distances, errors, jumps = [], [], []
-    v_prev = ctrl.velocity
-    for k in range(steps):
-        track.set_target([x, 0.8 - 1.6 * k / steps, 0.0], velocity=speed)
-        step = ctrl.step(q)
-        q = step.q
-        distances.append(r.state(q).distances([ball])[0].distance)
-        errors.append(step.errors["tracking"])
-        jumps.append(np.linalg.norm(step.v - v_prev))
-        v_prev = step.v
-    return np.array(distances), np.array(errors), np.array(jumps)
-
-
 def _planar_swap(order, **options):
-    """The target's path runs through the ball: tracking and avoidance conflict."""
-    return _planar_run(order, ball_at=[1.2, 0.0, 0.0], x=1.2, **options)
+    """The target's path runs through the ball: tracking and avoidance conflict.
+
+    Returns per tick: the ball's distance to the arm (after the tick), the
+    tracking error and the joint-velocity jump from the previous tick.
+    """
+    trace = scenarios.get("priority_swap").run(order=order, **options).trace
+    return trace.series["distance"], trace.errors["tracking"], trace.series["jump"]
 
 
-def _planar_behind(order, **options):
+def _planar_behind(strategy, **options):
     """The target's path is clear, but the links pass the ball on the way."""
-    distances, errors, _ = _planar_run(order, ball_at=[0.7, 0.1, 0.0], x=1.4, **options)
-    return distances, errors
+    trace = scenarios.get("obstacle_strategies").run(strategy=strategy, **options).trace
+    return trace.series["distance"], trace.errors["tracking"]
 
 
 def test_planar_obstacle_over_tracking_keeps_the_safety_distance_and_gives_up_tracking():
-    d, err, _ = _planar_swap(["obstacle", "tracking"])
+    d, err, _ = _planar_swap("obstacle_first")
     assert d.min() >= 0.05  # d_safe, at every tick
     assert err.max() > 0.3  # the target runs through the ball: tracking must give way
 
 
 def test_planar_tracking_over_obstacle_tracks_exactly_and_lets_the_distance_fall():
-    d, err, _ = _planar_swap(["tracking", "obstacle"])
+    d, err, _ = _planar_swap("tracking_first")
     assert err.max() < 2e-3  # feed-forward + strict priority: the target is followed
     assert d.min() < 0.0  # ... straight through the ball
 
 
-def _panda_swap(order, steps=250):
+def _panda_swap(order):
     """The Panda's hand follows a line that runs through a ball; orientation is free."""
     r = robot("panda")
-    start = r.state(r.q0).position(r.ee_frame)
-    ball_centre = start + np.array([0.0, 0.25, 0.0])
-    ball = robots.Sphere(0.06, position=ball_centre, name="ball")
-    track = T.FrameTask(r.ee_frame, start, mode="position", gain=5.0, name="tracking")
-    avoid = T.ObstacleLimit([ball], d_safe=0.03, d_influence=0.2, gain=0.3, name="obstacle")
-    by_name = {"tracking": track, "obstacle": avoid}
-    stack = T.Stack(
-        [T.JointLimit(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.2)]
-    )
-    ctrl = control.Controller(r, stack, dt=0.01)
-    q = r.q0
-    velocity = np.array([0.0, 0.5 / (steps * 0.01), 0.0])
-    distances, errors = [], []
-    for k in range(steps):
-        track.set_target(start + k / steps * np.array([0.0, 0.5, 0.0]), velocity=velocity)
-        step = ctrl.step(q)
-        q = step.q
-        assert r.within_limits(q)
-        distances.append(step.min_distance)
-        errors.append(step.errors["tracking"])
-    return np.array(distances), np.array(errors)
+    trace = scenarios.get("priority_swap_panda").run(order=order).trace
+    assert all(r.within_limits(q) for q in trace.q)
+    return trace.min_distance, trace.errors["tracking"]
 
 
 def test_panda_obstacle_over_tracking_keeps_the_safety_distance_at_every_tick():
-    d, err = _panda_swap(["obstacle", "tracking"])
+    d, err = _panda_swap("obstacle_first")
     assert d.min() >= 0.03
     assert err.max() > 0.05
 
 
 def test_panda_tracking_over_obstacle_tracks_and_runs_into_the_ball():
-    d, err = _panda_swap(["tracking", "obstacle"])
+    d, err = _panda_swap("tracking_first")
     assert err.max() < 2e-3
     assert d.min() < 0.0
 
 
 def _one_dor_scene():
-    """Panda, 6-D pose task (1 degree of redundancy left), a ball by the elbow.
-
-    The ball sits along the direction the elbow moves under the self-motion,
-    so the one DOR can move the elbow away from it (``J_do N ≠ 0``).
-    """
-    r = robot("panda")
-    q = r.q0.copy()
-    state = r.state(q)
-    target = state.placement(r.ee_frame)
-    target.translation += np.array([0.02, -0.01, 0.01])
-    ee = T.FrameTask(r.ee_frame, target, gain=5.0)
-    rows = ee.objective(T.Tick(state, 0.01))
-    self_motion = hqp.nullspace_basis(rows.A)[:, 0]
-    elbow = state.geometry_placement("panda_link4_0").translation
-    J_elbow = state.point_jacobian("panda_link4", elbow)
-    direction = J_elbow @ self_motion
-    centre = elbow + 0.16 * direction / np.linalg.norm(direction)
-    ball = robots.Sphere(0.05, position=centre, name="ball")
-    # One critical point (the elbow's capsule), as in the lecture's figures.
-    avoid = T.ObstacleLimit(
-        [ball], d_safe=0.02, d_influence=0.3, gain=0.3, bodies=["panda_link4_0"]
-    )
-    terms = avoid.obstacle_terms(T.Tick(r.state(q), 0.01))
+    """Panda, 6-D pose task (1 DOR left), a ball by the elbow: one critical point."""
+    J, xd, terms = one_dor_scene()
     assert terms.J_do.shape[0] == 1
-    return rows.A, rows.b, terms
+    return J, xd, terms
 
 
 @pytest.mark.parametrize("formula", ["exact", "redefined", "approximate"])
@@ -203,7 +143,7 @@ def test_the_task_priority_transition_disturbs_tracking_near_the_obstacle_and_no
 
 
 def test_without_avoidance_the_links_pass_too_close_to_the_ball():
-    d, err = _planar_behind(["tracking"])
+    d, err = _planar_behind("none")
     assert err.max() < 2e-3
     assert d.min() < 0.05
 
@@ -212,14 +152,15 @@ def test_with_enough_redundancy_tracking_over_obstacle_both_tracks_and_avoids():
     # The lecture: "without changing the motion of the end-effector, the
     # reconfiguration into a collision-free configuration can be done only if the
     # manipulator has redundant DOF" — here it has two.
-    d, err = _planar_behind(["tracking", "obstacle"])
+    d, err = _planar_behind("stacked")
     assert err.max() < 2e-3
     assert d.min() >= 0.05
 
 
 @pytest.mark.parametrize("formula", hqp.formulas.OBSTACLE_FORMULAS)
 def test_every_obstacle_strategy_runs_closed_loop_and_reports_finite_figures(formula):
-    d, err = _planar_behind(["tracking", "obstacle"], backend="augmented", obstacle_formula=formula)
+    # The formula replaces the backend's solve (the scenario runs it on "augmented").
+    d, err = _planar_behind(formula)
     assert np.all(np.isfinite(d)) and np.all(np.isfinite(err))
     if formula == "transition":
         assert d.min() > 0.05  # the obstacle task comes first whenever it is close
@@ -228,30 +169,10 @@ def test_every_obstacle_strategy_runs_closed_loop_and_reports_finite_figures(for
 def test_a_priority_switch_is_blended_so_the_joint_velocity_does_not_jump():
     # Obstacle over tracking blocks the arm short of the target; half-way, tracking
     # is raised above the obstacle, and the arm heads for the target at once.
-    r = robots.load("planar", n=4, link_length=0.5)
-
-    def largest_jump_after_the_switch(blend_time, steps=300, switch=150):
-        ball = robots.Sphere(0.1, position=[1.2, 0.0, 0.0], name="ball")
-        track = T.FrameTask(
-            "ee", [1.2, 0.8, 0.0], mode="position", mask=XY, gain=5.0, name="tracking"
-        )
-        avoid = T.ObstacleLimit([ball], d_safe=0.05, d_influence=0.25, name="obstacle")
-        stack = T.Stack([T.JointLimit(r), avoid, track, T.PostureTask(r, r.q0)])
-        ctrl = control.Controller(r, stack, dt=0.01, blend_time=blend_time)
-        q = r.q0
-        for _ in range(200):
-            q = ctrl.step(q).q
-        v_prev, jumps = ctrl.velocity, []
-        for k in range(steps):
-            if k == switch:
-                stack.reorder([["joint limits"], ["tracking"], ["obstacle"], ["posture"]])
-            track.set_target(
-                [1.2, 0.8 - 1.6 * k / steps, 0.0], velocity=[0.0, -1.6 / (steps * 0.01), 0.0]
-            )
-            step = ctrl.step(q)
-            q = step.q
-            jumps.append(np.linalg.norm(step.v - v_prev))
-            v_prev = step.v
+    def largest_jump_after_the_switch(blend_time, switch=150):
+        run = scenarios.get("priority_switch").run(blend_time=blend_time, switch=switch)
+        jumps = run.trace.series["jump"]
+        assert run.metrics["jump_after_switch_max"] == max(jumps[switch : switch + 60])
         return max(jumps[switch : switch + 60])
 
     hard = largest_jump_after_the_switch(0.0)
@@ -263,68 +184,31 @@ def test_a_priority_switch_is_blended_so_the_joint_velocity_does_not_jump():
 
 def test_the_humanoid_keeps_its_com_over_the_feet_while_a_hand_reaches_too_far():
     r = robot("humanoid")
-    state = r.state(r.q0)
-    feet = [T.FrameTask(f, state.placement(f), gain=5.0, name=f) for f in r.foot_frames]
-    support = T.SupportPolygonLimit.from_state(state, margin=0.03, gain=10.0)
-    polygon = support.vertices.copy()
-    hand = r.hand_frames[0]
-    reach = state.position(hand) + np.array([0.9, 0.0, -0.2])  # far outside balance
-    hand_task = T.FrameTask(hand, reach, mode="position", gain=2.0, name="hand")
-    stack = T.Stack([T.JointLimit(r), feet, support, hand_task, T.PostureTask(r, r.q0, gain=1.0)])
-    ctrl = control.Controller(r, stack, dt=0.01)
-    q = r.q0
-    start_error = np.linalg.norm(state.position(hand) - reach)
-    edges = np.roll(polygon, -1, axis=0) - polygon
-    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    offsets = np.einsum("ij,ij->i", normals, polygon)
-    for _ in range(300):
-        step = ctrl.step(q)
-        q = step.q
-        com = r.state(q).com
-        assert np.all(normals @ com[:2] <= offsets + 1e-9)  # inside the polygon every tick
-        assert max(step.errors[f] for f in r.foot_frames) < 5e-3  # feet held (m, rad)
-    final = step.errors["hand"]
+    run = scenarios.get("com_tracking").run(order="com_first")
+    trace = run.trace
+    polygon = trace.info["polygon"]
+    start_error = trace.info["start_error"]
+    # inside the polygon every tick
+    assert np.all(inside_polygon(polygon, trace.series["com"][:, :2], tolerance=1e-9))
+    feet = np.max([trace.errors[f] for f in r.foot_frames], axis=0)
+    assert feet.max() < 5e-3  # feet held at every tick (m, rad)
+    final = trace.errors["hand"][-1]
     assert final < start_error - 0.1  # the hand went a good way towards the target
     assert final > 0.2  # but balance stopped it short
-    assert (-support.slack(r.state(q))).max() > -0.01  # the CoM sits at the margin
+    assert trace.series["past_margin"][-1] > -0.01  # the CoM sits at the margin
 
 
-def _skiing(stability_first: bool, *, period=4.0, duration=12.0):
+def _skiing(stability_first: bool):
     """The lecture's skiing robot, standing: feet on the skis, a periodic inclination.
 
-    The inclination is the angle of the feet-to-CoM line in the y-z plane; its target
-    ``θ(t) = A(t) sin(2πt / period)`` grows in amplitude from 0.04 to 0.25 rad, past
-    what the support polygon allows. Stack: limits / skis / stability (support
-    polygon) / inclination (CoM ground projection) / posture, or with the two middle
-    tasks swapped. Returns per tick: t, commanded θ, reached θ, support error
-    (signed distance past the margin, m) and the feet's error.
+    Returns per tick (t, commanded θ, reached θ, support error past the margin,
+    the feet's error) and the lean the support polygon allows (rad).
     """
-    r = robot("humanoid")
-    state = r.state(r.q0)
-    skis = [T.FrameTask(f, state.placement(f), gain=5.0, name=f) for f in r.foot_frames]
-    support = T.SupportPolygonLimit.from_state(state, margin=0.02, gain=10.0)
-    feet_mid = np.mean([state.position(f) for f in r.foot_frames], axis=0)
-    c0 = state.com.copy()
-    height = c0[2] - feet_mid[2]
-    inclination = T.ComTask(c0, axes="xy", gain=10.0, name="inclination")
-    middle = [support, inclination] if stability_first else [inclination, support]
-    stack = T.Stack([T.JointLimit(r), skis, *middle, T.PostureTask(r, r.q0, gain=1.0)])
-    ctrl = control.Controller(r, stack, dt=0.01)
-    q, rows = r.q0, []
-    for k in range(round(duration / ctrl.dt)):
-        t = k * ctrl.dt
-        amplitude = 0.04 + 0.21 * t / duration
-        theta = amplitude * np.sin(2 * np.pi * t / period)
-        inclination.set_target(c0 + np.array([0.0, height * np.tan(theta), 0.0]))
-        step = ctrl.step(q)
-        q = step.q
-        s = r.state(q)
-        reached = np.arctan2(s.com[1] - feet_mid[1], s.com[2] - feet_mid[2])
-        feet = max(step.errors[f] for f in r.foot_frames)
-        rows.append((t, theta, reached, (-support.slack(s)).max(), feet))
-    edge = support.vertices[:, 1].max() - support.margin
-    return np.array(rows), np.arctan2(edge, height)
+    order = "stability_first" if stability_first else "tracking_first"
+    trace = scenarios.get("skiing").run(order=order).trace
+    s = trace.series
+    rows = np.stack([trace.t, s["theta"], s["reached"], s["past_margin"], s["feet"]], axis=1)
+    return rows, trace.info["limit"]
 
 
 def test_the_skiing_robot_keeps_its_balance_first_and_leans_only_as_far_as_the_skis_allow():
@@ -383,77 +267,32 @@ def test_ik_stops_at_the_iteration_limit_when_told():
     assert result.reason == "iteration_limit" and result.iterations == 2
 
 
-def _two_arms(order, steps=300):
+def _two_arms(order):
     """dual_panda: the master's (right) hand is driven into the slave's (left) hand."""
-    r = robot("dual_panda", spacing=1.0)
-    state = r.state(r.q0)
-    master, slave = "right_panda_hand_tcp", "left_panda_hand_tcp"
-    p_master, p_slave = state.position(master), state.position(slave)
-    by_name = {
-        "master": T.FrameTask(master, p_master, mode="position", gain=5.0, name="master"),
-        "slave": T.FrameTask(slave, p_slave, mode="position", gain=5.0, name="slave"),
-        "self collision": T.SelfCollisionLimit(d_safe=0.05, d_influence=0.2, gain=0.5),
-    }
-    stack = T.Stack(
-        [T.JointLimit(r), *[by_name[n] for n in order], T.PostureTask(r, r.q0, gain=0.5)]
-    )
-    ctrl = control.Controller(r, stack, dt=0.01)
-    q = r.q0
-    velocity = np.array([0.0, 0.45 / (steps * 0.01), 0.0])
-    distances, master_errors, slave_errors = [], [], []
-    for k in range(steps):
-        by_name["master"].set_target(p_master + velocity * 0.01 * k, velocity=velocity)
-        step = ctrl.step(q)
-        q = step.q
-        distances.append(step.min_distance)
-        master_errors.append(step.errors["master"])
-        slave_errors.append(step.errors["slave"])
-    return np.array(distances), np.array(master_errors), np.array(slave_errors)
+    trace = scenarios.get("two_arms").run(order=order).trace
+    return trace.min_distance, trace.errors["master"], trace.errors["slave"]
 
 
 def test_self_collision_first_keeps_the_arms_apart_even_at_the_slaves_expense():
     # The lecture: "the left robot arm has to prevent collision with the right arm
     # by all means, even if it can not preserve the desired position".
-    d, master, slave = _two_arms(["self collision", "master", "slave"])
+    d, master, slave = _two_arms("self_collision_first")
     assert d.min() >= 0.05
     assert master.max() < 5e-3  # the master still has the redundancy to track
     assert slave.max() > 0.1  # the slave is pushed off its position
 
 
 def test_self_collision_last_lets_the_arms_collide_while_both_track():
-    d, master, slave = _two_arms(["master", "slave", "self collision"])
+    d, master, slave = _two_arms("self_collision_last")
     assert d.min() < 0.0
     assert max(master.max(), slave.max()) < 5e-3
 
 
 def test_the_slave_tracks_the_master_through_a_relative_frame_task():
-    r = robot("dual_panda", spacing=1.0)
-    state = r.state(r.q0)
-    master, slave = "right_panda_hand_tcp", "left_panda_hand_tcp"
-    p0 = state.position(master)
-    offset = state.placement(master).actInv(state.placement(slave))  # master_T_slave
-    master_task = T.FrameTask(master, p0, mode="position", gain=5.0, name="master")
-    slave_task = T.RelativeFrameTask(slave, master, offset, gain=5.0, name="slave")
-    stack = T.Stack(
-        [
-            T.JointLimit(r),
-            T.SelfCollisionLimit(),
-            master_task,
-            slave_task,
-            T.PostureTask(r, r.q0, gain=0.5),
-        ]
-    )
-    ctrl = control.Controller(r, stack, dt=0.01)
-    q = r.q0
-    velocity = np.array([0.0, 0.0, 0.15])
-    for k in range(200):
-        master_task.set_target(p0 + velocity * 0.01 * k, velocity=velocity)
-        step = ctrl.step(q)
-        q = step.q
-        assert step.errors["slave"] < 5e-3
-    final = r.state(q)
-    assert final.position(master)[2] > p0[2] + 0.25  # the master went up 30 cm ...
-    rel = final.placement(master).actInv(final.placement(slave))
+    trace = scenarios.get("master_slave").run().trace
+    p0, offset = trace.info["master_start"], trace.info["offset"]
+    assert np.all(trace.errors["slave"] < 5e-3)  # at every tick
+    assert trace.series["master"][-1][2] > p0[2] + 0.25  # the master went up 30 cm ...
     np.testing.assert_allclose(
-        rel.translation, offset.translation, atol=5e-3
+        trace.series["relative"][-1], offset, atol=5e-3
     )  # ... and so did the slave
