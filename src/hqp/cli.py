@@ -20,6 +20,7 @@ __all__ = ["build_parser", "main"]
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``hqp`` command, with every command registered."""
     from hqp.demos import cli as demo_cli
+    from hqp.scenarios import cli as compare_cli
 
     parser = argparse.ArgumentParser(
         prog="hqp",
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"hqp {hqp.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     demo_cli.add_parser(sub)
+    compare_cli.add_parser(sub)
     return parser
 
 
