@@ -10,10 +10,15 @@ extension rewrites them:
   ``hqp.…`` path, and becomes an optional mkdocs-autorefs cross-reference: a
   link where the API pages render the target, code where they do not (a
   private module). A name outside hqp (``pinocchio.SE3``, ``ValueError``)
-  stays code. A name that resolves to nothing in hqp is logged as a warning,
-  so a stale reference fails ``mkdocs build --strict``.
+  stays code. In a docstring that the API pages show (an object named by a
+  ``:::`` directive of ``docs/api/*.md``, and its members), a name that
+  resolves to nothing in hqp is logged as a warning, so a stale reference
+  fails ``mkdocs build --strict``; elsewhere it stays code.
 - **``#:`` comments** above a module or class attribute are its docstring
   (``#: Every backend hqp.solve accepts.`` above ``BACKENDS = ...``).
+- **literal blocks**: a paragraph ending in ``::`` introduces the indented
+  code below it; the Markdown keeps the block and one colon (``::`` alone on
+  its line is dropped).
 
 Loaded from ``mkdocs.yml`` (``options: extensions: [docs/_ext/sphinx_roles.py:SphinxRoles]``).
 """
@@ -24,6 +29,7 @@ import builtins
 import html
 import logging
 import re
+from pathlib import Path
 from typing import Any
 
 import griffe
@@ -87,7 +93,7 @@ def _resolve(obj: Any, name: str, role: str, root: griffe.Module) -> str | None:
     return full
 
 
-def _rewrite_roles(obj: Any, root: griffe.Module) -> None:
+def _rewrite_roles(obj: Any, root: griffe.Module, *, check: bool) -> None:
     docstring = obj.docstring
     if docstring is None or ":`" not in docstring.value:
         return
@@ -103,7 +109,7 @@ def _rewrite_roles(obj: Any, root: griffe.Module) -> None:
             )
         head = name.split(".")[0]
         private = any(part.startswith("_") for part in name.split("."))
-        if not (head in _EXTERNAL or hasattr(builtins, head) or private):
+        if check and not (head in _EXTERNAL or hasattr(builtins, head) or private):
             _log.warning(
                 "%s (%s:%s): docstring references %r, which hqp does not define",
                 obj.path,
@@ -114,6 +120,23 @@ def _rewrite_roles(obj: Any, root: griffe.Module) -> None:
         return f"`{text}`"
 
     docstring.value = _ROLE.sub(replace, docstring.value)
+
+
+_LITERAL = re.compile(r"(?m)^(?P<lead>.*?)(?P<sp>\s?)::[ \t]*$")
+
+
+def _rewrite_literal_blocks(obj: Any) -> None:
+    docstring = obj.docstring
+    if docstring is None or "::" not in docstring.value:
+        return
+
+    def replace(match: re.Match[str]) -> str:
+        lead = match["lead"]
+        if not lead.strip():
+            return ""  # "::" alone: the paragraph above needs no colon
+        return lead + ("" if match["sp"] else ":")
+
+    docstring.value = _LITERAL.sub(replace, docstring.value)
 
 
 def _comment_docstring(attr: Any) -> None:
@@ -133,11 +156,45 @@ def _comment_docstring(attr: Any) -> None:
         attr.docstring = griffe.Docstring("\n".join(reversed(block)), parent=attr)
 
 
+_API_PAGES = Path(__file__).resolve().parent.parent / "api"
+_DIRECTIVE = re.compile(r"(?m)^:::\s+(\S+)")
+
+
+def _shown(root: griffe.Module) -> set[int]:
+    """Ids of the objects the API pages render: each ``:::`` target and its members."""
+    shown: set[int] = set()
+
+    def add(obj: Any) -> None:
+        try:
+            target = obj.final_target if obj.is_alias else obj
+        except (griffe.AliasResolutionError, griffe.CyclicAliasError):
+            return
+        if id(target) in shown or not target.path.startswith(root.name):
+            return
+        shown.add(id(target))
+        for member in target.members.values():
+            if member.is_alias and not member.target_path.startswith(root.name + "."):
+                continue  # an import from outside hqp (numpy, __future__)
+            try:
+                if not member.is_module:
+                    add(member)
+            except (griffe.AliasResolutionError, griffe.CyclicAliasError):
+                continue
+
+    for page in sorted(_API_PAGES.glob("*.md")):
+        for path in _DIRECTIVE.findall(page.read_text()):
+            obj = _lookup(root, path)
+            if obj is not None:
+                add(obj)
+    return shown
+
+
 class SphinxRoles(griffe.Extension):
     """Rewrite roles and ``#:`` comments once the whole package is loaded."""
 
     def on_package(self, *, pkg: griffe.Module, **kwargs: Any) -> None:
         """Walk every object of the package (aliases excluded)."""
+        shown = _shown(pkg)
         seen: set[int] = set()
 
         def walk(obj: Any) -> None:
@@ -146,7 +203,8 @@ class SphinxRoles(griffe.Extension):
             seen.add(id(obj))
             if obj.is_attribute:
                 _comment_docstring(obj)
-            _rewrite_roles(obj, pkg)
+            _rewrite_literal_blocks(obj)
+            _rewrite_roles(obj, pkg, check=id(obj) in shown)
             for member in obj.members.values():
                 if not member.is_alias:
                     walk(member)
