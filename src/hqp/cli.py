@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     demo_cli.add_parser(sub)
     compare_cli.add_parser(sub)
+    from hqp.stacks import cli as run_cli  # hqp run
+
+    run_cli.add_parser(sub)
     return parser
 
 

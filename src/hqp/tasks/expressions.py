@@ -450,8 +450,8 @@ def _check_unique(levels: Levels, where: str) -> None:
 
 def _show(x: Any) -> str:
     """An operand as it reads in an expression (shortened), for messages."""
-    if isinstance(x, Stack):
-        text = format_stack(x)
+    if isinstance(x, Stack):  # levels in order: `a / b`, not `b << a`, reads plainly here
+        text = _chain(x.levels)
         text = f"({text})" if len(x.levels) > 1 or len(x.levels[0]) > 1 else text
     elif isinstance(x, StackItem):
         text = format_entry(x)
