@@ -15,6 +15,7 @@ backends figure and the table.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -309,12 +310,24 @@ def _obstacle_strategies(scenario: Scenario, runs: list[Run]) -> Figure:
     return fig
 
 
+def _inset(polygon: np.ndarray, margin: float) -> np.ndarray:
+    """The convex CCW polygon with every edge moved ``margin`` (m) inwards."""
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    offsets = np.einsum("ij,ij->i", normals, polygon) - margin
+    out = []
+    for i in range(len(polygon)):  # vertex i: edges i - 1 and i meet
+        n = np.stack([normals[i - 1], normals[i]])
+        out.append(np.linalg.solve(n, [offsets[i - 1], offsets[i]]))
+    return np.array(out)
+
+
 def _polygon_panel(ax: Any, polygon: np.ndarray, margin: float, com: np.ndarray, title: str):
     from matplotlib.patches import Polygon
 
     ax.add_patch(Polygon(polygon, closed=True, fill=False, color="k", lw=1.2, label="support"))
-    centre = polygon.mean(axis=0)
-    inner = centre + (polygon - centre) * (1 - margin / np.abs(polygon - centre).min())
+    inner = _inset(polygon, margin)
     ax.add_patch(
         Polygon(inner, closed=True, fill=False, color="k", ls="--", lw=0.8, label="margin")
     )
@@ -456,8 +469,12 @@ def _master_slave(scenario: Scenario, runs: list[Run]) -> Figure:
 
 
 def _wrapped_segments(x: np.ndarray) -> list[np.ndarray]:
-    """A joint-space polyline wrapped into [-π, π)², split where it jumps a turn."""
-    w = (np.asarray(x) + math.pi) % (2 * math.pi) - math.pi
+    """A joint-space polyline, densified, wrapped into [-π, π)², split where it jumps a turn."""
+    x = np.asarray(x, dtype=float)
+    if len(x) > 1:
+        t = np.linspace(0.0, 1.0, 100)[:, None]
+        x = np.vstack([a + t * (b - a) for a, b in itertools.pairwise(x)])
+    w = (x + math.pi) % (2 * math.pi) - math.pi
     cut = np.flatnonzero(np.abs(np.diff(w, axis=0)).max(axis=1) > math.pi) + 1
     return np.split(w, cut)
 

@@ -50,13 +50,14 @@ def planar_line(
     steps: int = 300,
     d_safe: float = 0.05,
     d_influence: float = 0.25,
+    settle: int = 200,
     **options: Any,
 ) -> Trace:
     """The 4-link planar arm tracks a target moving down the line ``x`` past a ball.
 
     Stack: joint limits / the entries of ``order`` (``"tracking"``: the tip's
     x-y position, gain 5; ``"obstacle"``: the ball, ξ = 0.5 m/s) / posture
-    (gain 0.5). 200 ticks settle on ``(x, 0.8)``, then the target runs to
+    (gain 0.5). ``settle`` ticks (200) settle on ``(x, 0.8)``, then the target runs to
     ``(x, −0.8)`` in ``steps`` ticks of 10 ms with its velocity fed forward.
     A seed shifts the ball in x-y by the ``jitter`` parameter.
 
@@ -96,7 +97,7 @@ def planar_line(
         "robot": ("planar", {"n": 4, "link_length": 0.5}),
     }
     trace = drive(
-        r, stack, r.q0, setup, ticks=steps, settle=200, before=before, after=after, info=info,
+        r, stack, r.q0, setup, ticks=steps, settle=settle, before=before, after=after, info=info,
         **options,
     )  # fmt: skip
     trace.series["jump"] = _jumps(trace)
@@ -113,6 +114,7 @@ def _priority_swap(setup: Setup) -> Trace:
         steps=setup["steps"],
         d_safe=setup["d_safe"],
         d_influence=setup["d_influence"],
+        settle=setup["settle"],
     )
 
 
@@ -133,6 +135,7 @@ register(
         parameters=(
             _ORDER,
             Parameter("steps", 300, "ticks of 10 ms for the target's 1.6 m run"),
+            Parameter("settle", 200, "ticks of 10 ms on the start of the line before it runs"),
             Parameter("d_safe", 0.05, "distance the obstacle limit keeps (m)"),
             Parameter("d_influence", 0.25, "distance below which the obstacle limit acts (m)"),
             _JITTER,
