@@ -46,6 +46,7 @@ FIGURES = {
         "[round(float(x), 4) for x in e0]": [-0.1823, -0.4878],  # desired minus actual
         "refused.startswith(\"planar has no frame 'hand'\")": True,  # Stack.bind validates
         "level.name, level.A.shape": ("tracking + soft posture", (6, 4)),  # weights share a level
+        "round(float(T.PostureTask(jaco, turned).error(sj)[0]), 3)": -2.283,  # continuous joint
         "same": True,  # control.step == the first tick of a Controller
         "res.reason, res.iterations, res.limits_added": ("converged", 27, True),
         "len(path) == res.iterations": True,
