@@ -19,7 +19,7 @@ __all__ = ["add_parser", "run_file"]
 RUN_DESCRIPTION = """\
 Load a stack file (a YAML file naming the robot, the tasks, the obstacles, the
 stack and the controller options; format: docs/stacks.md), run its controller
-from the start configuration for DURATION seconds of simulated time, with the
+from the start configuration for S seconds of simulated time (--duration), with the
 targets and obstacles moving as the file says, and write the time series as CSV:
 
   t                    time at the start of each tick (s)

@@ -26,6 +26,7 @@ import dataclasses
 import importlib.resources
 import inspect
 import logging
+import threading
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from functools import reduce
@@ -107,11 +108,15 @@ class RobotSpec:
     def load(self, base_dir: str | Path | None = None) -> Robot:
         """The robot (URDF and SRDF paths relative to ``base_dir``, default the working folder).
 
+        A preset is loaded once per process and handed out as a
+        :meth:`~hqp.robots.Robot.clone` (shared models, its own workspace), so
+        loading a file twice does not parse the URDF and fit the meshes twice.
+
         Raises:
             HQPError: Unknown preset or option, missing file, bad model.
         """
         if self.preset is not None:
-            return load(self.preset, **dict(self.options))
+            return _preset(self.preset, dict(self.options))
         base = Path(base_dir) if base_dir is not None else Path.cwd()
         options = dict(self.options)
         if "package_dirs" in options:
@@ -133,6 +138,19 @@ class RobotSpec:
         if self.q0 is not None:
             out["q0"] = [float(x) for x in self.q0]
         return out
+
+
+_PRESETS: dict[tuple[str, str], Robot] = {}
+_PRESETS_LOCK = threading.Lock()
+
+
+def _preset(name: str, options: dict[str, Any]) -> Robot:
+    key = (name, repr(sorted(options.items())))
+    with _PRESETS_LOCK:
+        robot = _PRESETS.get(key)
+        if robot is None:
+            robot = _PRESETS[key] = load(name, **options)
+    return robot.clone()
 
 
 @dataclass(frozen=True)
