@@ -4,6 +4,7 @@
 site_name: hqp
 site_description: Prioritised (hierarchical) task control of redundant robots
 docs_dir: docs
+site_dir: build/site   # build/ is git-ignored
 strict: true
 exclude_docs: |
   _ext/
