@@ -100,6 +100,7 @@ def _rewrite_roles(obj: Any, root: griffe.Module, *, check: bool) -> None:
 
     def replace(match: re.Match[str]) -> str:
         role, short, name = match.groups()
+        name = name.lstrip(".")  # Sphinx's ".name": search from the current scope
         text = name.rsplit(".", 1)[-1] if short else name
         full = _resolve(obj, name, role, root)
         if full is not None:
@@ -172,7 +173,9 @@ def _shown(root: griffe.Module) -> set[int]:
         if id(target) in shown or not target.path.startswith(root.name):
             return
         shown.add(id(target))
-        for member in target.members.values():
+        for name, member in target.members.items():
+            if name.startswith("_") and not name.startswith("__"):
+                continue  # private: mkdocs.yml's filters do not render it
             if member.is_alias and not member.target_path.startswith(root.name + "."):
                 continue  # an import from outside hqp (numpy, __future__)
             try:
