@@ -439,3 +439,13 @@ def test_a_file_failing_late_leaves_the_tasks_it_shares_nothing_half_built():
         load_stack_text(yaml.safe_dump(doc), file="bad.yaml")
     setup = load_stack_text(yaml.safe_dump(BASE))
     assert setup.stack.task("avoid").obstacles[0] is setup.obstacles["ball"]
+
+
+def test_a_viewer_finds_the_gizmo_targets_and_the_entries_it_drives(loaded):
+    setup = loaded["dual_arm"]
+    [(gizmo, task, initial)] = setup.gizmo_targets()
+    assert (gizmo.task, gizmo.label, task.name) == ("master", "master target", "master")
+    assert task is setup.entries["master"] and _same_pose(initial, setup.targets["master"])
+    assert [t.name for t in setup.entries_of_type(T.PostureTask)] == ["posture"]
+    assert [t.name for t in setup.entries_of_type(T.RelativeFrameTask)] == ["slave"]
+    assert setup.view.extra["ghost"] == {"order": "tracking over collision"}

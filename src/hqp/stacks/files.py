@@ -341,6 +341,18 @@ class StackSetup:
         """The stack's entry names per level now."""
         return tuple(tuple(level) for level in self.stack.names())
 
+    def gizmo_targets(self) -> list[tuple[Gizmo, FrameTask, pin.SE3]]:
+        """Each of :attr:`view`'s gizmos with its frame task and that task's target at t = 0."""
+        out = []
+        for gizmo in self.view.gizmos:
+            task = self.entries[gizmo.task]
+            out.append((gizmo, task, pin.SE3(self.targets[gizmo.task])))  # type: ignore[arg-type]
+        return out
+
+    def entries_of_type(self, cls: type[StackItem]) -> list[StackItem]:
+        """The file's entries that are ``cls`` instances, in file order (e.g. ``PostureTask``)."""
+        return [item for item in self.entries.values() if isinstance(item, cls)]
+
 
 # ---------------------------------------------------------------------------- scenes
 def scene_files() -> dict[str, Path]:
