@@ -72,6 +72,10 @@ class Solution:
         tolerance: Threshold on residual and violation for ``"satisfied"``.
         notes: Remarks on how the problem was treated (e.g. inequality handling
             of a projector backend, a QP failure).
+        partial: Backend ``"hqp"``: per level, the solution once that level
+            and those above are solved (before the minimum-norm finish), so
+            ``partial[k] − partial[k − 1]`` is level k's own step in the freedom
+            the levels above left. Empty for the projector backends.
     """
 
     x: np.ndarray
@@ -81,6 +85,7 @@ class Solution:
     solve_time: float
     tolerance: float
     notes: tuple[str, ...] = ()
+    partial: tuple[np.ndarray, ...] = ()
 
     @property
     def success(self) -> bool:

@@ -8,8 +8,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from hqp._checks import in_interval, non_negative, positive
+from hqp._checks import as_vector, in_interval, non_negative, positive
 from hqp.backends._equality import INEQUALITY_NOTE, solve_with_active_set
 from hqp.backends.augmented import augmented
 from hqp.backends.cascade import solve_cascade
@@ -57,9 +58,10 @@ def solve(
     backend: str = "hqp",
     *,
     solver: str | None = None,
-    damping: float | None = None,
+    damping: float | Sequence[float] | None = None,
     priority_weights: Sequence[float] | None = None,
     alpha: float | None = None,
+    phi_dot: ArrayLike | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
 ) -> Solution:
     """Solve a hierarchy of levels, highest priority first.
@@ -70,11 +72,18 @@ def solve(
         solver: QP solver of backend ``"hqp"``, by its qpsolvers name
             (default ``"proxqp"``); see :func:`hqp.installed_solvers`.
         damping: λ of ``"dls_extended"`` and ``"priority_dls"`` (default 0.1);
-            for ``"hqp"``, the per-level damping of the step (default 0: the
+            for ``"hqp"``, the per-level damping of the step, one λ or one per
+            level (default 0: the
             exact lexicographic optimum; see :func:`hqp.backends.cascade.solve_cascade`).
         priority_weights: ``(p₁, …, p_k)`` of ``"priority_dls"``, one positive
             weight per level, smaller = higher priority (default ``10**i``).
         alpha: Soft-priority blend α in [0, 1] of ``"successive"`` (default 1).
+        phi_dot: The lecture's homogeneous term ``φ̇`` (n,), every backend:
+            the projector methods add it through their null-space projector
+            (``Π(I − αJ_i⁺J_i) φ̇``, ``(I − J_A⁺J_A) φ̇``, ``(I − J_E⁺J_E) φ̇`` —
+            the DLS variants with the undamped pseudo-inverse); ``"hqp"``
+            returns the lexicographic optimum nearest ``φ̇`` instead of the
+            smallest. ``None`` (default): ``φ̇ = 0``.
         tolerance: Residual/violation threshold for a level to count as satisfied.
 
     Returns:
@@ -108,13 +117,14 @@ def solve(
             f"backend {backend!r} does not take {sorted(extra)}; it takes {takes}"
         )
     tolerance = positive(tolerance, "tolerance")
+    phi = None if phi_dot is None else as_vector(phi_dot, "phi_dot", size=levels[0].n)
 
     notes: list[str] = []
     if backend == "hqp":
         qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
-        lam = 0.0 if damping is None else non_negative(damping, "damping")
+        lam = 0.0 if damping is None else _level_dampings(damping, len(levels))
         t0 = time.perf_counter()
-        cascade = solve_cascade(levels, solver=qp_solver, damping=lam)
+        cascade = solve_cascade(levels, solver=qp_solver, damping=lam, phi_dot=phi)
         elapsed = time.perf_counter() - t0
         if cascade.failed:
             notes.append(
@@ -144,9 +154,18 @@ def solve(
             times=cascade.times,
             failed=set(cascade.failed),
         )
-        return Solution(cascade.x, results, backend, qp_solver, elapsed, tolerance, tuple(notes))
+        return Solution(
+            cascade.x,
+            results,
+            backend,
+            qp_solver,
+            elapsed,
+            tolerance,
+            tuple(notes),
+            tuple(cascade.partial),
+        )
 
-    method = _projector_method(backend, levels, damping, priority_weights, alpha)
+    method = _projector_method(backend, levels, damping, priority_weights, alpha, phi)
     t0 = time.perf_counter()
     x, active = solve_with_active_set(levels, method)
     elapsed = time.perf_counter() - t0
@@ -161,6 +180,16 @@ def solve(
         active=active,
     )
     return Solution(x, results, backend, None, elapsed, tolerance, tuple(notes))
+
+
+def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:
+    """Backend ``"hqp"``'s damping: one λ ≥ 0, or one per level."""
+    if np.ndim(damping) == 0:
+        return non_negative(damping, "damping")
+    values = tuple(damping)
+    if len(values) != k:
+        raise InvalidOptionError(f"damping has {len(values)} entries for {k} levels")
+    return tuple(non_negative(v, f"damping[{i}]") for i, v in enumerate(values))
 
 
 def _check_levels(levels: Any) -> tuple[Level, ...]:
@@ -193,17 +222,18 @@ def _projector_method(
     damping: float | None,
     priority_weights: Sequence[float] | None,
     alpha: float | None,
+    phi_dot: np.ndarray | None,
 ):
     if backend == "successive":
         a = 1.0 if alpha is None else in_interval(alpha, "alpha", 0.0, 1.0)
-        return lambda tasks: successive(tasks, alpha=a)
+        return lambda tasks: successive(tasks, alpha=a, phi_dot=phi_dot)
     if backend == "augmented":
-        return augmented
+        return lambda tasks: augmented(tasks, phi_dot=phi_dot)
     if backend == "extended":
-        return extended
+        return lambda tasks: extended(tasks, phi_dot=phi_dot)
     lam = DEFAULT_DAMPING if damping is None else non_negative(damping, "damping")
     if backend == "dls_extended":
-        return lambda tasks: dls_extended(tasks, damping=lam)
+        return lambda tasks: dls_extended(tasks, damping=lam, phi_dot=phi_dot)
     if priority_weights is None:
         weights = tuple(10.0**i for i in range(len(levels)))
     else:
@@ -222,7 +252,7 @@ def _projector_method(
             raise InvalidOptionError(
                 f"priority_weights[{bad[0]}] = {weights[bad[0]]} must be positive and finite"
             )
-    return lambda tasks: priority_dls(tasks, damping=lam, priority_weights=weights)
+    return lambda tasks: priority_dls(tasks, damping=lam, priority_weights=weights, phi_dot=phi_dot)
 
 
 def _results(

@@ -18,11 +18,13 @@ from hqp.backends._equality import Task
 from hqp.linalg import nullspace_projector, pinv
 
 
-def augmented(tasks: list[Task]) -> np.ndarray:
+def augmented(tasks: list[Task], *, phi_dot: np.ndarray | None = None) -> np.ndarray:
     """Joint velocity by the augmented approach.
 
     Args:
         tasks: ``(J_i, ẋ_i)`` per level, highest priority first.
+        phi_dot: ``φ̇`` (n,), added in the null space of every task,
+            ``+ (I − J_A⁺J_A) φ̇`` with ``J_A`` all the tasks stacked; ``None`` for none.
 
     Returns:
         ``q̇`` of shape (n,).
@@ -34,4 +36,6 @@ def augmented(tasks: list[Task]) -> np.ndarray:
         N_A = nullspace_projector(J_A)  # I − J_A⁺ J_A of the tasks above
         q = q + pinv(J @ N_A) @ (xd - J @ q)
         J_A = np.vstack([J_A, J])
+    if phi_dot is not None:
+        q = q + nullspace_projector(J_A) @ phi_dot
     return q

@@ -30,6 +30,7 @@ lexicographic optima; it moves only inside the set they define.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +48,51 @@ FEASIBILITY_TOL = 1e-12
 PARALLEL_TOL = 1e-12
 #: Inequality rows with ``upper − lower`` at most this are held as equalities.
 PINNED_WIDTH = 1e-9
+#: ε of the variable damping of inequality levels: below this smallest singular
+#: value of the rows a level must act on (in their units per unit of x), the
+#: level is damped.
+SINGULAR_VALUE_SCALE = 0.05
+#: ρ of the error-dependent damping (in the rows' rate units, m/s or rad/s):
+#: a level asking for ``||r||`` gets ``λ_k = λ ||r|| / sqrt(||r||² + ρ²)``.
+DAMPING_SCALE = 0.05
+
+
+def level_damping(
+    damping: float, level: Level, rhs: np.ndarray, x: np.ndarray, Z: np.ndarray
+) -> float:
+    """The damping ``λ_k`` of one level's step (see :func:`solve_cascade`).
+
+    - An equality level gets ``λ ||r|| / sqrt(||r||² + ρ²)``, with ``r`` what
+      the level still asks for in the freedom left (``ρ`` =
+      :data:`DAMPING_SCALE`): the lecture's damped least squares where a
+      level asks for much (far from its target, or infeasible), vanishing as
+      the level converges, so a feasible level converges exactly instead of
+      stalling at a damped residual (Levenberg–Marquardt with error-dependent
+      damping, Sugihara 2011).
+    - A level with inequality rows (limits, collision dampers, a support
+      polygon) is damped only near a singularity of the rows it must act on
+      (those the current ``x`` violates), ``λ sqrt(1 − (σ_min/ε)²)`` for
+      ``σ_min < ε`` (:data:`SINGULAR_VALUE_SCALE`), and 0 otherwise (the
+      variable damping of Nakamura & Hanafusa): a well-posed limit is never
+      traded against the step size; one nearly spanned by the levels above
+      (an obstacle row below a tracking task at an algorithmic singularity)
+      does not answer with a huge step.
+    """
+    if damping == 0.0:
+        return 0.0
+    if level.C is None:
+        if rhs.size == 0:
+            return 0.0
+        r = float(np.sqrt(rhs @ rhs))
+        return damping * r / float(np.sqrt(r * r + DAMPING_SCALE * DAMPING_SCALE))
+    violated = row_violation(level.C @ x, level.lower, level.upper) > FEASIBILITY_TOL
+    if not violated.any() or Z.shape[1] == 0:
+        return 0.0
+    s = np.linalg.svd(_project(level.C[violated], Z), compute_uv=False)
+    sigma = float(s[min(len(s), Z.shape[1]) - 1]) if s.size else 0.0
+    if sigma >= SINGULAR_VALUE_SCALE:
+        return 0.0
+    return damping * float(np.sqrt(1.0 - (sigma / SINGULAR_VALUE_SCALE) ** 2))
 
 
 def _project(rows: np.ndarray, Z: np.ndarray) -> np.ndarray:
@@ -157,6 +203,10 @@ class CascadeResult:
         failed: Indices of the levels whose QP failed (skipped, nothing held).
         minimum_norm: Whether the final minimum-norm step succeeded (if not,
             ``x`` is a lexicographic optimum but not necessarily the smallest).
+        partial: Per level, the solution once that level and those above are
+            solved (before the minimum-norm finish): ``partial[k] − partial[k−1]``
+            is level k's own step, inside the freedom the levels above left.
+        damping: Per level, the damping λ_k its step used.
     """
 
     x: np.ndarray
@@ -165,28 +215,43 @@ class CascadeResult:
     times: list[float] = field(default_factory=list)
     failed: list[int] = field(default_factory=list)
     minimum_norm: bool = True
+    partial: list[np.ndarray] = field(default_factory=list)
+    damping: list[float] = field(default_factory=list)
 
 
-def solve_cascade(levels: tuple[Level, ...], *, solver: str, damping: float = 0.0) -> CascadeResult:
+def solve_cascade(
+    levels: tuple[Level, ...],
+    *,
+    solver: str,
+    damping: float | Sequence[float] = 0.0,
+    phi_dot: np.ndarray | None = None,
+) -> CascadeResult:
     """Solve the hierarchy lexicographically.
 
     Args:
         levels: Validated levels of equal width ``n``, highest priority first.
         solver: Installed qpsolvers solver name.
-        damping: λ ≥ 0. With λ > 0 each level minimises
-            ``||A x − b||² + ||v||² + λ² ||Δx||²`` over its step ``Δx = Z z``
+        damping: λ ≥ 0. With λ > 0 each equality level minimises
+            ``||A x − b||² + λ_k² ||Δx||²`` over its step ``Δx = Z z``
             (damped least squares inside the freedom left, as in the lecture's
-            DLS): near an algorithmic singularity, where a level's rows are
-            almost spanned by the rows above, it gives up a little of that
-            level instead of answering with a huge step. Every level still
+            DLS), with ``λ_k`` from :func:`level_damping`: near an algorithmic
+            singularity, where a level's rows are almost spanned by the rows
+            above, it gives up a little of that level instead of answering
+            with a huge step, and the damping fades as the level converges.
+            Levels with inequality rows are never damped. Every level still
             holds what it reached, so priorities stay strict; λ = 0 (default)
-            is the exact lexicographic optimum.
+            is the exact lexicographic optimum. A sequence gives one λ per level.
+        phi_dot: ``φ̇`` (n,), the lecture's homogeneous term: among the
+            lexicographic optima, the one nearest ``φ̇`` is returned (the
+            freedom left after every level moves towards it, ``Z Zᵀ φ̇``);
+            ``None`` for the minimum-norm optimum.
     """
     n = levels[0].n
     x = np.zeros(n)
     Z = np.eye(n)
     inherited = _Inherited(n)
     result = CascadeResult(x)
+    lams = [float(damping)] * len(levels) if np.ndim(damping) == 0 else list(damping)
 
     for k, level in enumerate(levels):
         t0 = time.perf_counter()
@@ -194,6 +259,8 @@ def solve_cascade(levels: tuple[Level, ...], *, solver: str, damping: float = 0.
         if r == 0:
             result.methods.append("none")
             result.solvers.append(None)
+            result.damping.append(0.0)
+            result.partial.append(x.copy())
             result.times.append(time.perf_counter() - t0)
             continue
 
@@ -204,7 +271,8 @@ def solve_cascade(levels: tuple[Level, ...], *, solver: str, damping: float = 0.
         # (this level's with zero slack, and those held from above) it is the
         # QP's optimum too, since it minimises a lower bound of the objective.
         # In a control loop this is the common case (limits not active).
-        lam = damping
+        lam = level_damping(lams[k], level, rhs, x, Z)
+        result.damping.append(lam)
         z, N_M = damped_solve_and_nullspace(M, rhs, lam)
         if _keeps_inequalities(level, inherited, x + Z @ z):
             result.methods.append("svd")
@@ -217,9 +285,11 @@ def solve_cascade(levels: tuple[Level, ...], *, solver: str, damping: float = 0.
                 # Keep the higher levels' solution and hold nothing for this
                 # level, so the levels below keep all the freedom they had.
                 result.failed.append(k)
+                result.partial.append(x.copy())
                 result.times.append(time.perf_counter() - t0)
                 continue
         x = x + Z @ z
+        result.partial.append(x.copy())
 
         # Hold this level's optimum for every level below.
         held = []
@@ -246,7 +316,7 @@ def solve_cascade(levels: tuple[Level, ...], *, solver: str, damping: float = 0.
             Z = Z @ N_M  # A_k alone: its null space came with the step
         result.times.append(time.perf_counter() - t0)
 
-    result.x, result.minimum_norm = _minimum_norm(x, Z, inherited, solver=solver)
+    result.x, result.minimum_norm = _minimum_norm(x, Z, inherited, solver=solver, phi_dot=phi_dot)
     return result
 
 
@@ -304,9 +374,14 @@ def _level_qp(
 
 
 def _minimum_norm(
-    x: np.ndarray, Z: np.ndarray, inherited: _Inherited, *, solver: str
+    x: np.ndarray,
+    Z: np.ndarray,
+    inherited: _Inherited,
+    *,
+    solver: str,
+    phi_dot: np.ndarray | None = None,
 ) -> tuple[np.ndarray, bool]:
-    """The minimum-norm point of ``{x + Z z}`` that keeps every inherited inequality.
+    """The point of ``{x + Z z}`` nearest ``φ̇`` (default 0) that keeps every inherited inequality.
 
     Returns:
         The point, and ``False`` if its QP failed (then ``x`` is returned as is).
@@ -314,10 +389,11 @@ def _minimum_norm(
     r = Z.shape[1]
     if r == 0:
         return x, True
-    x_proj = x - Z @ (Z.T @ x)
+    offset = x if phi_dot is None else x - phi_dot
+    x_proj = x - Z @ (Z.T @ offset)
     if inherited.holds(x_proj):
         return x_proj, True
-    # min ½||x + Z z||² = ½ zᵀz + (Zᵀx)ᵀz + const   (ZᵀZ = I)
+    # min ½||x + Z z − φ̇||² = ½ zᵀz + (Zᵀ(x − φ̇))ᵀz + const   (ZᵀZ = I)
     G, h = inherited.in_nullspace(x, Z)
-    z, _ = solve_qp(np.eye(r), Z.T @ x, G, h, solver=solver)
+    z, _ = solve_qp(np.eye(r), Z.T @ offset, G, h, solver=solver)
     return (x, False) if z is None else (x + Z @ z, True)

@@ -20,12 +20,16 @@ from hqp.backends._equality import Task
 from hqp.linalg import nullspace_projector, pinv
 
 
-def successive(tasks: list[Task], *, alpha: float = 1.0) -> np.ndarray:
+def successive(
+    tasks: list[Task], *, alpha: float = 1.0, phi_dot: np.ndarray | None = None
+) -> np.ndarray:
     """Joint velocity by the successive approach.
 
     Args:
         tasks: ``(J_i, ẋ_i)`` per level, highest priority first.
         alpha: Blend α of each projector ``I − α J_i⁺J_i``.
+        phi_dot: ``φ̇`` (n,), projected through every level's projector and
+            added: ``+ Π_i (I − α J_i⁺J_i) φ̇``; ``None`` for none.
 
     Returns:
         ``q̇`` of shape (n,).
@@ -36,4 +40,6 @@ def successive(tasks: list[Task], *, alpha: float = 1.0) -> np.ndarray:
     for J, xd in tasks:
         q += N @ (pinv(J) @ xd)
         N = N @ nullspace_projector(J, alpha=alpha)
+    if phi_dot is not None:
+        q += N @ phi_dot
     return q

@@ -29,9 +29,10 @@ from hqp.qp import check_solver
 from hqp.robots import Robot, RobotState
 from hqp.solution import Solution
 from hqp.solve import BACKENDS, solve
-from hqp.tasks import Limit, Stack, Task, Tick
+from hqp.tasks import Limit, Objective, Stack, Task, Tick
 from hqp.tasks.stack import Levels
 
+from .guard import PriorityGuard
 from .levels import build_level, build_levels
 
 __all__ = ["DEFAULT_CONTROL_DAMPING", "ControlOptions", "Controller", "StepResult", "step"]
@@ -49,6 +50,11 @@ DEFAULT_CONTROL_DAMPING: Mapping[str, float] = {
 }
 
 
+#: Damping of the obstacle terms on the lecture-formula path when
+#: :attr:`ControlOptions.damping` is ``None`` (see :func:`hqp.formulas.obstacle_velocity`).
+FORMULA_DAMPING = 0.05
+
+
 @dataclass(frozen=True)
 class ControlOptions:
     """How a stack becomes a joint velocity.
@@ -56,10 +62,12 @@ class ControlOptions:
     Attributes:
         backend: One of :data:`hqp.BACKENDS`.
         solver: QP solver of ``"hqp"`` (qpsolvers name), ``None`` for the default.
-        damping: λ of the damped least squares: per equality level for
-            ``"hqp"``, of the stacked system for ``"dls_extended"`` and
-            ``"priority_dls"``; ``None`` for :data:`DEFAULT_CONTROL_DAMPING`.
-            0 gives the exact (undamped) solution.
+        damping: λ of the damped least squares: per level for ``"hqp"``
+            (see :func:`hqp.backends.cascade.level_damping`), of the stacked
+            system for ``"dls_extended"`` and ``"priority_dls"``, of the
+            obstacle terms on the formula path; ``None`` for
+            :data:`DEFAULT_CONTROL_DAMPING` (formula path:
+            :data:`FORMULA_DAMPING`). 0 gives the exact (undamped) solution.
         priority_ratio: ``"priority_dls"`` weights ``p_i = ratio**i`` (level i).
         alpha: Soft blend α of ``"successive"``.
         obstacle_formula: For projector backends, one of
@@ -68,6 +76,11 @@ class ControlOptions:
             instead of stacking them as levels; ``None`` to stack.
         d_m: λ(d)'s ``d_m`` for ``"transition"`` (m).
         n: λ(d)'s exponent for ``"transition"``.
+        priority_guard: Backend ``"hqp"`` in a :class:`Controller`: scale down
+            the steps of the levels below a goal level whose error the
+            previous tick's step disturbed at second order (strict priority
+            in discrete time, :mod:`hqp.control.guard`). No effect on
+            :func:`step`, which keeps no state.
     """
 
     backend: str = "hqp"
@@ -78,6 +91,7 @@ class ControlOptions:
     obstacle_formula: str | None = None
     d_m: float = 0.1
     n: float = 2.0
+    priority_guard: bool = True
 
     def validated(self) -> ControlOptions:
         """Self, after checking every field (raises :class:`hqp.InvalidOptionError`)."""
@@ -144,25 +158,55 @@ class StepResult:
 
 
 def _velocity(
-    order: Levels, tick: Tick, options: ControlOptions
+    order: Levels,
+    tick: Tick,
+    options: ControlOptions,
+    objectives: dict[str, Objective] | None = None,
+    damping_factors: tuple[float, ...] = (),
+    phi_dot: Task | ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], Solution | None]:
-    """The joint velocity of ``order`` at ``tick`` under ``options``."""
+    """The joint velocity of ``order`` at ``tick`` under ``options``.
+
+    ``damping_factors`` (backend ``"hqp"``) multiply the damping of each level;
+    ``phi_dot`` is the homogeneous term (see :class:`Controller`).
+    """
     if options.obstacle_formula is not None:
         return _formula_velocity(order, tick, options), None
     projector = options.backend != "hqp"
-    levels = build_levels(order, tick, projector=projector)
+    levels = build_levels(order, tick, projector=projector, objectives=objectives)
     kwargs: dict[str, Any] = {}
     if options.backend == "hqp" and options.solver is not None:
         kwargs["solver"] = options.solver
     lam = options.effective_damping
     if lam is not None:
-        kwargs["damping"] = lam
+        if damping_factors and options.backend == "hqp":
+            kwargs["damping"] = tuple(lam * f for f in damping_factors)
+        else:
+            kwargs["damping"] = lam
     if options.backend == "priority_dls":
         kwargs["priority_weights"] = tuple(options.priority_ratio**i for i in range(len(levels)))
     if options.backend == "successive" and options.alpha is not None:
         kwargs["alpha"] = options.alpha
+    if phi_dot is not None:
+        kwargs["phi_dot"] = _phi_dot(phi_dot, tick)
     solution = solve(levels, options.backend, **kwargs)
     return solution.x, solution
+
+
+def _phi_dot(phi_dot: Task | ArrayLike, tick: Tick) -> NDArray[np.float64]:
+    """``φ̇`` this tick: a task's rows solved alone (``J⁺ (ẋ* + gain e)``), or the vector given."""
+    if isinstance(phi_dot, Task):
+        obj = phi_dot.objective(tick)
+        return pinv(obj.A) @ obj.b
+    return tick.state.robot.check_velocity(phi_dot, "phi_dot")
+
+
+def _check_phi_dot(phi_dot: object, robot: Robot) -> Task | NDArray[np.float64] | None:
+    if phi_dot is None or isinstance(phi_dot, Task):
+        if isinstance(phi_dot, Task):
+            phi_dot.validate(robot)
+        return phi_dot
+    return robot.check_velocity(phi_dot, "phi_dot")
 
 
 def _formula_velocity(order: Levels, tick: Tick, options: ControlOptions) -> NDArray[np.float64]:
@@ -192,7 +236,7 @@ def _formula_velocity(order: Levels, tick: Tick, options: ControlOptions) -> NDA
     others = [lv for lv in levels if lv and lv is not primary]
     first = build_level(primary, tick, projector=True)
     J, xd = first.A, first.b
-    terms = ObstacleTerms.merge(terms_list, nv)
+    terms = ObstacleTerms.merge(terms_list, nv).deduplicated()
     d_min = float(terms.distances.min()) if terms.distances.size else math.inf
     lam = transition_lambda(d_min, d_m=options.d_m, n=options.n)
     v = obstacle_velocity(
@@ -204,6 +248,7 @@ def _formula_velocity(order: Levels, tick: Tick, options: ControlOptions) -> NDA
         J_do=terms.J_do,
         xd_do=terms.xd_do,
         lambda_=lam,
+        damping=FORMULA_DAMPING if options.damping is None else options.damping,
     )
     J_A = np.vstack([J, terms.J_do])
     for items in others:
@@ -265,6 +310,7 @@ def step(
     *,
     dt: float,
     previous_velocity: ArrayLike | None = None,
+    phi_dot: Task | ArrayLike | None = None,
     **options: Any,
 ) -> StepResult:
     """One differential step of ``stack`` from configuration ``q`` (stateless).
@@ -280,10 +326,11 @@ def step(
         dt: Step (s), > 0: the period the limits' rows are computed for.
         previous_velocity: The joint velocity (nv,) of the previous step, for
             acceleration limits (zero if ``None``).
+        phi_dot: The lecture's homogeneous term ``φ̇`` (see :class:`Controller`).
         **options: Fields of :class:`ControlOptions` (backend, solver, damping, ...).
 
     Raises:
-        hqp.errors.InvalidConfigurationError: Malformed ``q`` or ``previous_velocity``.
+        hqp.errors.InvalidConfigurationError: Malformed ``q``, ``previous_velocity`` or ``phi_dot``.
         hqp.errors.InvalidOptionError: A bad option or period.
     """
     opts = ControlOptions(**options).validated()
@@ -294,12 +341,13 @@ def step(
         if previous_velocity is None
         else robot.check_velocity(previous_velocity, "previous_velocity")
     )
+    phi = _check_phi_dot(phi_dot, robot)
     stack.bind(robot)
     _, order = stack.snapshot()
     state = robot.state(q)
     tick = Tick(state, dt, v_prev)
     t0 = time.perf_counter()
-    v, solution = _velocity(order, tick, opts)
+    v, solution = _velocity(order, tick, opts, phi_dot=phi)
     solve_time = time.perf_counter() - t0
     errors, d_min = _report(order, state)
     return StepResult(
@@ -331,11 +379,17 @@ class Controller:
             entry, now and later, is validated against it).
         dt: Control period (s).
         blend_time: Duration of the blend after a switch (s); 0 to switch at once.
+        phi_dot: The lecture's homogeneous term ``φ̇``, the motion wanted in
+            the freedom every level leaves (``hqp.solve``'s ``phi_dot``): a
+            velocity (nv,), or a task whose rows give it each tick
+            (``φ̇ = J⁺(ẋ* + gain·e)``, e.g. a :class:`~hqp.tasks.PostureTask`
+            or the lecture's :class:`~hqp.tasks.JointRangeTask`, ``q̇ = k∇p``);
+            ``None`` for 0. Settable later as :attr:`phi_dot`.
         **options: Fields of :class:`ControlOptions` (backend, solver, ...).
 
     Raises:
         InvalidOptionError: A bad option or period.
-        HQPError: An entry of the stack does not fit the robot.
+        HQPError: An entry of the stack (or ``phi_dot``) does not fit the robot.
     """
 
     def __init__(
@@ -345,6 +399,7 @@ class Controller:
         *,
         dt: float = 0.01,
         blend_time: float = 0.3,
+        phi_dot: Task | ArrayLike | None = None,
         **options: Any,
     ) -> None:
         if not isinstance(stack, Stack):
@@ -356,6 +411,7 @@ class Controller:
         self.dt = positive(dt, "dt")
         self.blend_time = non_negative(blend_time, "blend_time (s)")
         self._options = ControlOptions(**options).validated()
+        self._phi_dot = _check_phi_dot(phi_dot, robot)
         stack.bind(robot)
         version, order = stack.snapshot()
         self._current = (version, self._options)
@@ -364,6 +420,7 @@ class Controller:
         self._blend_elapsed = 0.0
         self._v = np.zeros(robot.nv)
         self._started = False
+        self._guard = PriorityGuard()
 
     @property
     def options(self) -> ControlOptions:
@@ -379,6 +436,15 @@ class Controller:
         """The joint velocity of the last tick (nv,)."""
         return self._v.copy()
 
+    @property
+    def phi_dot(self) -> Task | NDArray[np.float64] | None:
+        """The homogeneous term ``φ̇`` (a velocity, a task, or ``None``)."""
+        return self._phi_dot
+
+    @phi_dot.setter
+    def phi_dot(self, value: Task | ArrayLike | None) -> None:
+        self._phi_dot = _check_phi_dot(value, self.robot)
+
     def reset(self, velocity: ArrayLike | None = None) -> None:
         """Forget the previous velocity (or set it, e.g. a robot already moving) and any blend."""
         self._v = (
@@ -386,6 +452,7 @@ class Controller:
         )
         self._started = velocity is not None
         self._previous = None
+        self._guard.reset()
 
     def levels(self, state: RobotState, order: Levels | None = None, *, projector: bool = False):
         """The :class:`hqp.Level` list of ``order`` (default: the active levels) at ``state``."""
@@ -409,10 +476,23 @@ class Controller:
                 self._blend_elapsed = 0.0
             self._current = signature
             self._current_order = order
+            self._guard.reset()
 
         tick = Tick(state, self.dt, self._v if self._started else None)
+        options = self._options
+        guarded = (
+            options.priority_guard
+            and options.backend == "hqp"
+            and options.obstacle_formula is None
+            and self._previous is None
+        )
+        objectives: dict[str, Objective] = {}
         t0 = time.perf_counter()
-        v, solution = _velocity(order, tick, self._options)
+        factors = self._guard.damping_factors if guarded else ()
+        v, solution = _velocity(order, tick, options, objectives, factors, self._phi_dot)
+        if guarded and solution is not None:
+            scales = self._guard.scales(order, objectives, self.dt)
+            v = self._guard.velocity(solution, scales)
         s = 1.0
         if self._previous is not None:
             self._blend_elapsed += self.dt
@@ -420,10 +500,16 @@ class Controller:
             if s >= 1.0:
                 self._previous = None
             else:
-                v_old, _ = _velocity(self._previous[0], tick, self._previous[1])
+                v_old, _ = _velocity(
+                    self._previous[0], tick, self._previous[1], phi_dot=self._phi_dot
+                )
                 w = 0.5 - 0.5 * math.cos(math.pi * s)  # raised cosine: zero slope at both ends
                 v = (1 - w) * v_old + w * v
         solve_time = time.perf_counter() - t0
+        if guarded:
+            self._guard.record(order, state, objectives, solution, v, self.dt)
+        else:
+            self._guard.reset()
 
         errors, d_min = _report(order, state)
         self._v = v

@@ -162,6 +162,8 @@ def inverse_kinematics(
             ok = False
         if not ok:
             raise InvalidOptionError(f"{what} must be an integer ≥ {low}, got {value!r}")
+    # The guard's trust region is for control in time; IK has its own step control.
+    options.setdefault("priority_guard", False)
     ControlOptions(**options).validated()
     q0 = robot.check_configuration(q_start, what="q_start")
     if not robot.within_limits(q0):

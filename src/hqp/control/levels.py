@@ -15,7 +15,7 @@ import numpy as np
 
 from hqp.errors import InvalidHierarchyError
 from hqp.level import Level
-from hqp.tasks import Limit, StackItem, Task, Tick
+from hqp.tasks import Limit, Objective, StackItem, Task, Tick
 from hqp.tasks.stack import Levels
 
 __all__ = ["build_level", "build_levels", "level_name"]
@@ -26,7 +26,13 @@ def level_name(items: Sequence[StackItem]) -> str:
     return " + ".join(t.name for t in items)
 
 
-def build_level(items: Sequence[StackItem], tick: Tick, *, projector: bool = False) -> Level:
+def build_level(
+    items: Sequence[StackItem],
+    tick: Tick,
+    *,
+    projector: bool = False,
+    objectives: dict[str, Objective] | None = None,
+) -> Level:
     """One level from its entries' rows at ``tick`` (zero rows allowed).
 
     Args:
@@ -34,6 +40,8 @@ def build_level(items: Sequence[StackItem], tick: Tick, *, projector: bool = Fal
         tick: The tick's state, period and previous velocity.
         projector: Rows for a projector backend: limits give their escape
             rows where they have them (:meth:`hqp.tasks.Limit.escape_objective`).
+        objectives: If given, each task's own (unweighted) rows are stored
+            in it by task name.
     """
     nv = tick.state.model.nv
     A: list[np.ndarray] = []
@@ -44,6 +52,8 @@ def build_level(items: Sequence[StackItem], tick: Tick, *, projector: bool = Fal
     for item in items:
         if isinstance(item, Task):
             obj = item.objective(tick)
+            if objectives is not None:
+                objectives[item.name] = obj
             if item.weight != 1.0:
                 w = math.sqrt(item.weight)
                 A.append(w * obj.A)
@@ -82,6 +92,12 @@ def build_level(items: Sequence[StackItem], tick: Tick, *, projector: bool = Fal
     return Level(np.zeros((0, nv)), np.zeros(0), name=name)
 
 
-def build_levels(order: Levels, tick: Tick, *, projector: bool = False) -> list[Level]:
-    """The levels of ``order`` (highest priority first) at ``tick``."""
-    return [build_level(items, tick, projector=projector) for items in order]
+def build_levels(
+    order: Levels,
+    tick: Tick,
+    *,
+    projector: bool = False,
+    objectives: dict[str, Objective] | None = None,
+) -> list[Level]:
+    """The levels of ``order`` (highest priority first) at ``tick`` (see :func:`build_level`)."""
+    return [build_level(items, tick, projector=projector, objectives=objectives) for items in order]

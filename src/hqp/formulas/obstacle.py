@@ -29,9 +29,13 @@ from typing import Literal
 
 import numpy as np
 
+from hqp._checks import non_negative
 from hqp.errors import InvalidOptionError
 from hqp.formulas.transition import transition_projector
-from hqp.linalg import nullspace_projector, pinv
+from hqp.linalg import damped_pinv, nullspace_projector, pinv
+
+#: Critical-point rows this parallel (|cos| of their unit rows) are one point.
+PARALLEL_CRITICAL_POINTS = 0.995
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,36 @@ class ObstacleTerms:
         """No critical point (k = 0) for ``n`` joint velocities."""
         z = np.zeros((0, n))
         return cls(z, np.zeros(0), z, np.zeros(0), np.zeros(0))
+
+    def deduplicated(self, *, parallel: float = PARALLEL_CRITICAL_POINTS) -> ObstacleTerms:
+        """The critical points without near-duplicates, the nearest of each kept.
+
+        A ball by a joint has a closest point on each of the two capsules that
+        meet there, with nearly the same row ``J_do``: two rows asking the one
+        direction twice, and ``σ_min(J_do N) ≈ 0`` makes the undamped formulas
+        answer with tens of rad/s. Rows whose unit vectors have
+        ``|cos| ≥ parallel`` count as one critical point.
+        """
+        k = self.J_do.shape[0]
+        if k < 2:
+            return self
+        norms = np.linalg.norm(self.J_do, axis=1)
+        unit = self.J_do / np.where(norms > 0.0, norms, 1.0)[:, None]
+        kept: list[int] = []
+        for i in np.argsort(self.distances, kind="stable"):
+            if norms[i] == 0.0 or all(abs(float(unit[i] @ unit[j])) < parallel for j in kept):
+                kept.append(int(i))
+        if len(kept) == k:
+            return self
+        kept.sort()
+        rows3 = np.concatenate([np.arange(3 * i, 3 * i + 3) for i in kept])
+        return ObstacleTerms(
+            self.J_o[rows3],
+            self.xd_o[rows3],
+            self.J_do[kept],
+            self.xd_do[kept],
+            self.distances[kept],
+        )
 
     @classmethod
     def merge(cls, terms: Sequence[ObstacleTerms], n: int) -> ObstacleTerms:
@@ -89,6 +123,7 @@ def obstacle_velocity(
     J_do: np.ndarray,
     xd_do: np.ndarray,
     lambda_: float = 1.0,
+    damping: float = 0.0,
 ) -> np.ndarray:
     """Joint velocity of the primary task plus obstacle avoidance, by the lecture's formulas.
 
@@ -101,6 +136,12 @@ def obstacle_velocity(
         J_do: ``n_oᵀ J_o`` per critical point (k, n).
         xd_do: Escape speeds along each normal (k,), m/s.
         lambda_: λ(d) in [0, 1] for ``"transition"`` (see :func:`hqp.formulas.transition_lambda`).
+        damping: λ ≥ 0 of the obstacle terms' inverses, the lecture's DLS
+            applied there: ``(J_o N)^#``, ``(J_do N)^#``, ``J_do^#`` become
+            ``Mᵀ(M Mᵀ + λ²I)⁻¹``, so an obstacle row nearly spanned by the
+            primary task (``σ_min(J_do N) → 0``) gives a bounded velocity
+            instead of tens of rad/s. The primary task's ``J⁺`` and the
+            projector ``N`` stay exact. 0 (default): the formulas verbatim.
 
     Returns:
         ``q̇`` (n,). With no critical point (k = 0) every formula gives ``J⁺ẋ_c``.
@@ -112,14 +153,15 @@ def obstacle_velocity(
         raise InvalidOptionError(
             f"unknown obstacle formula {formula!r}; choose one of {list(OBSTACLE_FORMULAS)}"
         )
+    lam = non_negative(damping, "damping")
     q_c = pinv(J) @ xd_c
     if J_do.shape[0] == 0:
         return q_c
     if formula == "transition":
-        return pinv(J_do) @ xd_do + transition_projector(J_do, lambda_) @ q_c
+        return damped_pinv(J_do, lam) @ xd_do + transition_projector(J_do, lambda_) @ q_c
     N = nullspace_projector(J)
     if formula == "exact":
-        return q_c + pinv(J_o @ N) @ (xd_o - J_o @ q_c)
+        return q_c + damped_pinv(J_o @ N, lam) @ (xd_o - J_o @ q_c)
     if formula == "redefined":
-        return q_c + pinv(J_do @ N) @ (xd_do - J_do @ q_c)
-    return q_c + N @ (pinv(J_do) @ xd_do)
+        return q_c + damped_pinv(J_do @ N, lam) @ (xd_do - J_do @ q_c)
+    return q_c + N @ (damped_pinv(J_do, lam) @ xd_do)

@@ -1,4 +1,4 @@
-"""The two contracts of a stack's entries: :class:`Task` (equalities), :class:`Limit` (inequalities).
+"""Two contracts for a stack's entries: :class:`Task` (equalities), :class:`Limit` (inequalities).
 
 Both read one :class:`Tick` (the robot's state at one control tick, the
 control period and the joint velocity applied in the previous period) and

@@ -29,7 +29,11 @@ class JointLimit(Limit):
     position bound is the exact one for the step, ``q_min ≤ q + q̇ dt ≤
     q_max``; a smaller ``gain`` approaches the limit more gently. The
     acceleration rows read the previous joint velocity from the
-    :class:`~hqp.tasks.Tick` (zero at the first tick). When ``q`` is already
+    :class:`~hqp.tasks.Tick` (zero at the first tick). With acceleration
+    limits the position bound also keeps the joint able to stop before its
+    limit, ``q̇ dt + q̇²/(2 a_max) ≤ q_max − q``, so approaching a limit never
+    asks for more than ``a_max`` (every tick then keeps the acceleration
+    limits, through a priority switch too). When ``q`` is already
     outside its range the position bound asks to come back: where position
     and velocity/acceleration bounds conflict, the position bound wins, so
     the rows stay consistent (``lower ≤ upper``).
@@ -113,6 +117,18 @@ class JointLimit(Limit):
         q = state.q[self._iq]
         lo_pos[self._bounded] = rate * (self._lo - q)
         hi_pos[self._bounded] = rate * (self._hi - q)
+        if self.acceleration is not None:
+            # A joint must still be able to stop before its limit braking at a_max:
+            # v dt + v²/(2 a) ≤ q_max − q  ⇔  v ≤ a (√(dt² + 2 (q_max − q)/a) − dt).
+            a = self.acceleration[self._bounded]
+            room_hi = np.maximum(self._hi - q, 0.0)
+            room_lo = np.maximum(q - self._lo, 0.0)
+            hi_pos[self._bounded] = np.minimum(
+                hi_pos[self._bounded], a * (np.sqrt(dt * dt + 2.0 * room_hi / a) - dt)
+            )
+            lo_pos[self._bounded] = np.maximum(
+                lo_pos[self._bounded], -a * (np.sqrt(dt * dt + 2.0 * room_lo / a) - dt)
+            )
         others_lo, others_hi = -self._vmax, self._vmax
         if self.acceleration is not None:
             v = (

@@ -1,0 +1,184 @@
+"""Strict priority in discrete time: lower levels may not hold back a higher goal level.
+
+The cascade keeps every level's rows exactly to first order: a lower level's
+step ``Δ_k`` lies in the freedom the levels above left. But a control step
+is finite: ``e(q ⊕ v dt) = e(q) + dt (ẋ* − J v) + O(dt² ||v||²)``, and a lower
+level moving fast along a curved null space disturbs a higher level by that
+second-order term every tick. A higher level then converges only to the floor
+the disturbance sets, or chatters with it (an xArm7 CoM task above a hand task
+its target conflicts with: the CoM held at 1e-3 m, the joints flipping at the
+velocity limit every tick).
+
+:class:`PriorityGuard` is a trust region per level, read one tick late at no
+extra kinematics cost: each tick predicts every goal task's error for the
+next tick to first order, ``ê = e + dt (b − J v) − dt·gain·e``; the next tick
+compares it with the error it measures. A goal task whose error deviates from
+its prediction by more than ``max(tolerance, share · gain · dt · ||e||)``
+(the disturbance would eat more than ``share`` of the decrease it asked for)
+halves the trust ``β_j`` of its level; an undisturbed level's trust recovers
+(``β ← min(1, 1.5 β + 0.05)``). The velocity applied scales each level's own
+step by the trust of every goal level above it,
+
+    v = Σ_k s_k Δ_k,    s_k = Π_{j<k} β_j,
+
+a convex combination of the cascade's partial solutions, so every level
+above a scaled one is still met to first order and every inequality level
+above it still holds. With no disturbance every ``β = 1`` and ``v`` is the
+cascade's solution.
+
+The same trust region keeps a level from overshooting on its own, the
+Gauss-Newton oscillation of a task that cannot be met (its constrained
+optimum has a residual, and the residual's curvature makes each step
+overshoot): a level whose own step reverses direction from one tick to the
+next has its damping doubled (up to ``max_damping_factor``), and the factor
+decays back to 1 while the steps keep their direction (Levenberg–Marquardt's
+rule, with the reversal as the sign of a failed step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hqp.robots import RobotState
+from hqp.solution import Solution
+from hqp.tasks import Objective, Task
+from hqp.tasks.stack import Levels
+
+__all__ = ["PriorityGuard"]
+
+
+class PriorityGuard:
+    """The per-level trust of one controller (see the module docstring).
+
+    Args:
+        tolerance: Disturbance always accepted (the task's units per tick).
+        share: Largest part of a goal task's commanded decrease a lower
+            level may take from it, in (0, 1].
+    """
+
+    def __init__(
+        self, *, floor: float = 1e-3, share: float = 0.5, max_damping_factor: float = 64.0
+    ) -> None:
+        self.floor = floor
+        self.share = share
+        self.max_damping_factor = max_damping_factor
+        self._beta: list[float] = []
+        self._mu: list[float] = []
+        self._steps: list[NDArray[np.float64] | None] = []
+        self._predicted: dict[str, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
+        self._order: Levels | None = None
+
+    def reset(self) -> None:
+        """Forget the trust and the predictions (after a switch of order or options)."""
+        self._beta = []
+        self._mu = []
+        self._steps = []
+        self._predicted = {}
+        self._order = None
+
+    @property
+    def damping_factors(self) -> tuple[float, ...]:
+        """Each level's damping multiplier (empty before the first tick)."""
+        return tuple(self._mu)
+
+    @property
+    def trust(self) -> tuple[float, ...]:
+        """``β_j`` per level of the current order (empty before the first tick)."""
+        return tuple(self._beta)
+
+    def scales(self, order: Levels, objectives: Mapping[str, Objective], dt: float) -> list[float]:
+        """Update the trust from the last tick's steps; return ``s_k`` per level.
+
+        ``objectives`` are this tick's rows of the tasks (their Jacobians are
+        compared with the previous tick's).
+        """
+        if order is not self._order:
+            self._order = order
+            self._beta = [1.0] * len(order)
+            self._mu = [1.0] * len(order)
+            self._steps = [None] * len(order)
+            self._predicted = {}
+        for j, level in enumerate(order):
+            disturbed = False
+            checked = False
+            for task in level:
+                last = self._predicted.get(task.name)
+                obj = objectives.get(task.name)
+                if last is None or obj is None or not isinstance(task, Task):
+                    continue
+                J_last, lower, allowed = last
+                if J_last.shape != obj.A.shape:
+                    continue
+                checked = True
+                # The second-order drift the lower levels' share of the step caused:
+                # ½ dt (J(q⁺) − J(q)) r, the change of the Jacobian along the
+                # motion applied to the lower levels' part r of the velocity.
+                drift = 0.5 * dt * float(np.linalg.norm((obj.A - J_last) @ lower))
+                if drift > allowed:
+                    disturbed = True
+            if not checked:
+                continue
+            b = self._beta[j]
+            self._beta[j] = 0.5 * b if disturbed else min(1.0, 1.5 * b + 0.05)
+        out, s = [], 1.0
+        for j in range(len(order)):
+            out.append(s)
+            s *= self._beta[j]
+        return out
+
+    def velocity(self, solution: Solution, scales: list[float]) -> NDArray[np.float64]:
+        """``Σ_k s_k Δ_k`` from the cascade's partial solutions (the finish scaled as the last).
+
+        Also updates each level's damping factor from the direction of its own step.
+        """
+        if not solution.partial:
+            return solution.x
+        v = np.zeros_like(solution.x)
+        previous = np.zeros_like(solution.x)
+        for k, (s, x_k) in enumerate(zip(scales, solution.partial, strict=True)):
+            step = x_k - previous
+            self._adapt_damping(k, step)
+            v += s * step
+            previous = x_k
+        return v + scales[-1] * (solution.x - previous)
+
+    def _adapt_damping(self, k: int, step: NDArray[np.float64]) -> None:
+        if k >= len(self._steps):
+            self._steps += [None] * (k + 1 - len(self._steps))
+            self._mu += [1.0] * (k + 1 - len(self._mu))
+        last = self._steps[k]
+        self._steps[k] = step
+        if last is None:
+            return
+        norms = float(np.linalg.norm(step)) * float(np.linalg.norm(last))
+        if norms > 0.0 and float(step @ last) < -0.5 * norms:  # the step reversed
+            self._mu[k] = min(self.max_damping_factor, 2.0 * self._mu[k])
+        else:
+            self._mu[k] = max(1.0, self._mu[k] / 1.25)
+
+    def record(
+        self,
+        order: Levels,
+        state: RobotState,
+        objectives: Mapping[str, Objective],
+        solution: Solution | None,
+        v: NDArray[np.float64],
+        dt: float,
+    ) -> None:
+        """Keep each goal task's Jacobian and the lower levels' share of ``v`` for the next tick."""
+        self._predicted = {}
+        if solution is None or not solution.partial:
+            return
+        for j, level in enumerate(order):
+            lower = v - solution.partial[j]
+            for task in level:
+                obj = objectives.get(task.name)
+                if obj is None or not isinstance(task, Task) or task.kind != "goal":
+                    continue
+                xd = task.feedforward(state)
+                e = (obj.b - (0.0 if xd is None else xd)) / task.gain
+                allowed = self.share * task.gain * dt * max(float(np.linalg.norm(e)), self.floor)
+                self._predicted[task.name] = (obj.A, lower, allowed)

@@ -1,0 +1,510 @@
+"""Issue 9's guarantees, in the closed loop over many ticks, on robots other tests do not use.
+
+Moving obstacles (Panda), continuous joints (Kinova), history-free distances
+(UR5), a lower level under a higher one in discrete time (xArm7), safety rows
+that damping does not soften, the lecture's homogeneous term, the obstacle
+formulas near duplicate critical points, URDF defaults (Kinova, UR5, Go1,
+Solo12), IK restarts, and acceleration limits through a priority switch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from _robot_fixtures import robot
+
+import hqp
+from hqp import control, formulas, robots
+from hqp import tasks as T
+
+DT = 0.01
+
+
+def _pose(p):
+    H = np.eye(4)
+    H[:3, 3] = p
+    return H
+
+
+# ---------------------------------------------------------------------- 1. moving obstacles
+def _ball_at_the_hand(speed, *, travel=0.35, d_safe=0.05):
+    """A ball drifting at the idle Panda's hand at ``speed`` m/s, then stopping 10 cm short."""
+    r = robot("panda")
+    hand = r.state(r.q0).position(r.ee_frame)
+    direction = np.array([-1.0, 0.0, 0.0])
+    start = hand - 0.45 * direction
+    ball = robots.Sphere(0.05, position=start, name="ball")
+    stack = T.Stack(
+        [T.JointLimit(r), T.ObstacleLimit([ball], d_safe=d_safe), T.PostureTask(r, r.q0)]
+    )
+    ctrl = control.Controller(r, stack, dt=DT)
+    q, d = r.q0, []
+    for k in range(int(travel / speed / DT) + 100):
+        s = min(travel, speed * DT * k)
+        ball.set_pose(
+            _pose(start + s * direction), velocity=(speed if s < travel else 0.0) * direction
+        )
+        step = ctrl.step(q)
+        q = step.q
+        d.append(step.min_distance)
+    return np.array(d)
+
+
+@pytest.mark.parametrize("speed", [0.05, 0.1, 0.2])
+def test_a_ball_moving_at_the_idle_hand_never_brings_it_under_d_safe(speed):
+    # Before the obstacle velocity entered the dampers: 39, 33 and 29 mm (d_safe 50 mm).
+    d = _ball_at_the_hand(speed)
+    assert d.min() >= 0.05
+
+
+def _sphere_paths(seed):
+    """Three segments, each from 35 cm off a Panda link (clear) to 12 cm off it (under 6 cm)."""
+    r = robot("panda").clone()
+    state = r.state(r.q0)
+    rng = np.random.default_rng(seed)
+    links = ["panda_link3", "panda_link4", "panda_link5", "panda_link6", "panda_hand_tcp"]
+    paths = []
+    while len(paths) < 3:
+        centre = state.position(links[rng.integers(len(links))])
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        far, near = centre + 0.35 * u, centre + 0.12 * u
+        d_far = min(p.distance for p in state.distances(robots.Sphere(0.05, position=far)))
+        d_near = min(p.distance for p in state.distances(robots.Sphere(0.05, position=near)))
+        if d_far > 0.15 and 0.0 < d_near < 0.06:
+            paths.append((far, near))
+    return paths
+
+
+def _escape_margin(pairs, v_max):
+    """Largest s with J_d v − n_oᵀv_o ≥ s for every pair, |v| ≤ v_max (a linear program)."""
+    from scipy.optimize import linprog
+
+    nv = len(v_max)
+    A = np.array([np.append(-p.jacobian, 1.0) for p in pairs])  # −J_d v + s ≤ −n_oᵀv_o
+    b = np.array([-p.approach_speed for p in pairs])
+    bounds = [(-vm, vm) for vm in v_max] + [(None, None)]
+    res = linprog(np.append(np.zeros(nv), -1.0), A_ub=A, b_ub=b, bounds=bounds)
+    return -res.fun
+
+
+@pytest.mark.parametrize("speed", [0.05, 0.1, 0.2])
+def test_three_spheres_on_smooth_paths_never_come_closer_than_d_safe(speed):
+    r = robot("panda")
+    worst, closest, escapable = math.inf, math.inf, math.inf
+    for seed in (0, 1):
+        paths = _sphere_paths(seed)
+        phase = np.random.default_rng(seed + 100).uniform(0, 2 * np.pi, 3)
+        spheres = [robots.Sphere(0.05, name=f"s{i}") for i in range(3)]
+
+        def place(t, paths=paths, phase=phase, spheres=spheres):
+            for (far, near), ph, s in zip(paths, phase, spheres, strict=True):
+                length = np.linalg.norm(near - far)
+                u = (near - far) / length
+                omega = np.pi * speed / length  # back and forth, peak speed `speed`
+                x = 0.5 * length * (1 - np.cos(omega * t + ph))
+                v = 0.5 * length * omega * np.sin(omega * t + ph)
+                s.set_pose(_pose(far + x * u), velocity=v * u)
+
+        place(0.0)
+        limit = T.ObstacleLimit(spheres, d_safe=0.04, d_influence=0.2, gain=0.5)
+        stack = T.Stack([T.JointLimit(r), limit, T.PostureTask(r, r.q0, gain=0.5)])
+        ctrl = control.Controller(r, stack, dt=DT)
+        q = r.q0
+        for k in range(round(2.5 * 0.23 / speed / DT)):  # 1.25 back-and-forth cycles
+            place(k * DT)
+            step = ctrl.step(q)
+            q = step.q
+            worst = min(worst, step.min_distance - limit.d_safe)
+            closest = min(closest, step.min_distance)
+            if step.min_distance < 0.08 and k % 5 == 0:
+                # The premise: some velocity opens every close pair faster than it closes.
+                near = [p for p in limit.pairs(r.state(q)) if p.distance < 0.08]
+                escapable = min(escapable, _escape_margin(near, r.velocity_limit))
+    assert escapable > 0.03  # m/s to spare, as the issue's linear program found
+    # Before the obstacle velocity entered the dampers: −8.3, −15.4 and −53 mm.
+    assert worst >= 0.0
+    assert closest < 0.06  # the spheres did come close
+
+
+# ---------------------------------------------------------------------- 2. continuous joints
+def test_every_kinova_joint_gets_a_limit_row_and_continuous_ones_keep_their_speed_limit():
+    r = robot("kinova")
+    assert [r.model.joints[j].nq for j in range(1, r.model.njoints)] == [2, 1, 1, 2, 1, 2]
+    limit = T.JointLimit(r)
+    C = limit.constraint(T.Tick(r.state(r.q0), DT)).C
+    assert C.shape == (6, 6)  # one row per joint, the three continuous ones included
+    target = r.state(r.q0).position(r.ee_frame) + np.array([0.0, 0.25, -0.1])
+    ee = T.FrameTask(r.ee_frame, target, mode="position", gain=10.0, name="ee")
+    ctrl = control.Controller(r, T.Stack([limit, ee, T.PostureTask(r, r.q0)]), dt=DT)
+    q, peak = r.q0, 0.0
+    for _ in range(300):
+        step = ctrl.step(q)
+        q = step.q
+        peak = max(peak, abs(step.v[0]))
+    # Before: 12.9 rad/s on joint 1 against its 0.628 rad/s limit.
+    assert peak <= r.velocity_limit[0] + 1e-9
+    assert step.errors["ee"] < 1e-6
+
+
+def test_a_kinova_posture_task_brings_back_every_joint_continuous_ones_included():
+    r = robot("kinova")
+    q = r.integrate(r.q0, np.full(r.nv, 0.5))
+    ctrl = control.Controller(r, T.Stack([T.JointLimit(r), T.PostureTask(r, r.q0, gain=2.0)]))
+    for _ in range(500):
+        q = ctrl.step(q).q
+    # Before: 0.5 rad left on the continuous joints 1, 4 and 6.
+    assert np.abs(r.difference(q, r.q0)).max() < 1e-4
+
+
+def test_a_cos_sin_pair_that_is_not_unit_length_is_refused_naming_the_joint():
+    r = robot("kinova")
+    q = r.q0.copy()
+    q[0:2] = [0.9, 0.1]
+    with pytest.raises(hqp.InvalidConfigurationError, match=r"j2s6s200_joint_1.*q\[0:2\]"):
+        r.state(q)
+    with pytest.raises(hqp.InvalidTargetError):
+        T.PostureTask(r, q)
+
+
+# ---------------------------------------------------------------------- 3. distances
+def test_the_same_ur5_configuration_gives_the_same_self_distance_rows_whatever_came_before():
+    r = robot("ur5")
+    pair = ("wrist_2_link_0", "ee_link_0")
+    assert pair in r.self_collision_pairs or pair[::-1] in r.self_collision_pairs
+    rng = np.random.default_rng(3)
+    q = r.random_configuration(rng)
+
+    def rows():
+        found = [p for p in r.state(q).self_distances() if {p.body, p.other} == set(pair)]
+        p = found[0]
+        return p.distance, np.array(p.point), np.array(p.jacobian)
+
+    first = rows()
+    for _ in range(20):  # other queries in between (coal's warm start used to remember them)
+        r.state(r.random_configuration(rng)).self_distances()
+        again = rows()
+        assert abs(again[0] - first[0]) < 1e-9
+        np.testing.assert_allclose(again[1], first[1], atol=1e-9)
+        np.testing.assert_allclose(again[2], first[2], atol=1e-8)
+
+
+# ---------------------------------------------------------------------- 4. lower vs higher level
+Q_B = np.array([-0.0114, -0.4514, 0.4332, 2.2375, 0.2518, 1.1986, -0.5158])
+Q_A = np.array([-0.3342, 0.1599, 0.3241, 1.2722, 0.2173, 0.9777, 0.1198])
+
+
+def _com_over_hand(q_com, q_hand, *, with_hand=True, ticks=600):
+    r = robot("xarm7")
+    com = T.ComTask(r.state(q_com).com.copy(), gain=5.0, name="com")
+    hand = T.FrameTask("link_eef", r.state(q_hand).placement("link_eef"), gain=5.0, name="hand")
+    stack = T.Stack([T.JointLimit(r), com, *([hand] if with_hand else [])])
+    ctrl = control.Controller(r, stack, dt=DT)
+    q = 0.5 * (r.position_lower + r.position_upper)
+    v, errors = [], []
+    for _ in range(ticks):
+        step = ctrl.step(q)
+        q = step.q
+        v.append(step.v)
+        errors.append(step.errors["com"])
+    return np.array(errors), np.array(v)
+
+
+def test_the_xarm7_com_converges_under_a_hand_task_it_conflicts_with_and_nothing_chatters():
+    alone, _ = _com_over_hand(Q_B, Q_A, with_hand=False)
+    errors, v = _com_over_hand(Q_B, Q_A)
+    # Before: the CoM held at 1.1e-3 m, the joints flipping at 3.1 rad/s every tick.
+    assert alone[-1] < 1e-6
+    assert errors[-1] < 1e-9
+    assert np.abs(v[-100:]).max() < 1e-3
+
+
+@pytest.mark.slow
+def test_com_over_hand_converges_as_the_com_alone_on_random_pairs():
+    r = robot("xarm7")
+    rng = np.random.default_rng(0)
+    worse = []
+    for i in range(20):
+        q_com, q_hand = r.random_configuration(rng), r.random_configuration(rng)
+        alone, _ = _com_over_hand(q_com, q_hand, with_hand=False, ticks=500)
+        errors, v = _com_over_hand(q_com, q_hand, ticks=500)
+        if errors[-1] > max(10 * alone[-1], 1e-5) or np.abs(v[-50:]).max() > 0.05:
+            worse.append((i, alone[-1], errors[-1]))
+    assert not worse  # before: about 1 pair in 10 stalled at ~1e-3 m or chattered
+
+
+def test_the_trust_region_scales_only_the_levels_below_the_disturbed_one():
+    from hqp.control.guard import PriorityGuard
+
+    guard = PriorityGuard()
+    x1, x2, x3 = np.array([1.0, 0.0, 0.0]), np.array([1.0, 2.0, 0.0]), np.array([1.0, 2.0, 3.0])
+    solution = hqp.Solution(x3, (), "hqp", "daqp", 0.0, 1e-6, (), (x1, x2, x3))
+    np.testing.assert_allclose(guard.velocity(solution, [1.0, 1.0, 1.0]), x3)
+    np.testing.assert_allclose(guard.velocity(solution, [1.0, 0.5, 0.25]), [1.0, 1.0, 0.75])
+
+
+# ---------------------------------------------------------------------- 5. damping and safety rows
+def test_damping_never_trades_a_well_posed_limit_level_against_the_step_size():
+    # A damper asking for 0.3 m/s along a well-conditioned row, then a posture level.
+    C = np.array([[0.4, 0.3, 0.0, 0.2]])
+    levels = [
+        hqp.Level(C=C, lower=0.3, upper=np.inf, name="damper"),
+        hqp.Level(np.eye(4), np.zeros(4), name="posture"),
+    ]
+    sol = hqp.solve(levels, damping=0.5)
+    assert sol.level("damper").violation < 1e-9  # damped, it would stop short of 0.3 m/s
+    np.testing.assert_allclose(C @ sol.x, [0.3], atol=1e-9)
+
+
+def test_a_near_singular_limit_level_below_a_task_is_damped_and_bounded():
+    J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    row = np.array([[1.0, 0.0, 1e-4]])  # nearly spanned by the task above
+    levels = [
+        hqp.Level(J, np.zeros(2), name="task"),
+        hqp.Level(C=row, lower=0.2, upper=np.inf, name="limit"),
+    ]
+    exact = hqp.solve(levels).x
+    damped = hqp.solve(levels, damping=0.05).x
+    assert np.abs(exact).max() > 1e3  # 0.2 / 1e-4: the algorithmic singularity
+    assert np.abs(damped).max() < 1.0
+
+
+def test_dual_arm_self_collision_first_keeps_the_arms_d_safe_apart_while_they_clap():
+    r = robot("dual_panda", spacing=1.0)
+    left, right = r.hand_frames
+    s = r.state(r.q0)
+    pl, pr = s.position(left), s.position(right)
+    mid = 0.5 * (pl + pr)
+    tl = T.FrameTask(left, pl, mode="position", gain=5.0, name="left")
+    tr = T.FrameTask(right, pr, mode="position", gain=5.0, name="right")
+    collision = T.SelfCollisionLimit(d_safe=0.05, d_influence=0.2, gain=0.5)
+    stack = T.Stack([T.JointLimit(r), collision, tl, tr, T.PostureTask(r, r.q0, gain=0.5)])
+    ctrl = control.Controller(r, stack, dt=DT)
+    ul, ur = (mid - pl) / np.linalg.norm(mid - pl), (mid - pr) / np.linalg.norm(mid - pr)
+    q, d, speed = r.q0, [], 0.5
+    for k in range(300):
+        s = min(k * DT * speed, np.linalg.norm(mid - pl) + 0.05)
+        tl.set_target(pl + s * ul, velocity=speed * ul)
+        tr.set_target(pr + s * ur, velocity=speed * ur)
+        step = ctrl.step(q)
+        q = step.q
+        d.append(step.min_distance)
+    assert min(d) >= 0.05
+    assert min(d) < 0.06  # the hands were pressed together
+
+
+# ---------------------------------------------------------------------- 6. homogeneous term
+@pytest.mark.parametrize("backend", hqp.BACKENDS)
+def test_phi_dot_moves_in_the_freedom_every_level_leaves_on_every_backend(backend):
+    rng = np.random.default_rng(5)
+    J1, J2 = rng.normal(size=(2, 6)), rng.normal(size=(2, 6))
+    levels = [hqp.Level(J1, rng.normal(size=2)), hqp.Level(J2, rng.normal(size=2))]
+    phi = rng.normal(size=6)
+    x0 = hqp.solve(levels, backend).x
+    x1 = hqp.solve(levels, backend, phi_dot=phi).x
+    J_E = np.vstack([J1, J2])
+    N = np.eye(6) - np.linalg.pinv(J_E) @ J_E
+    if backend == "successive":  # Π (I − J_i⁺J_i) φ̇, the lecture's product of projectors
+        N1 = np.eye(6) - np.linalg.pinv(J1) @ J1
+        N2 = np.eye(6) - np.linalg.pinv(J2) @ J2
+        np.testing.assert_allclose(x1 - x0, N1 @ N2 @ phi, atol=1e-10)
+    else:  # (I − J_E⁺J_E) φ̇, the undamped projector for the DLS variants too
+        np.testing.assert_allclose(x1 - x0, N @ phi, atol=1e-9)
+
+
+def test_a_joint_range_task_as_phi_dot_centres_the_panda_joints_without_moving_the_hand():
+    r = robot("panda")
+    q_start = r.integrate(r.q0, np.full(7, 0.4))
+    hand = r.state(q_start).position(r.ee_frame)
+    ee = T.FrameTask(r.ee_frame, hand, mode="position", gain=5.0, name="ee")
+    rng_task = T.JointRangeTask(r, gain=50.0)
+    index0 = rng_task.index(r.state(q_start))
+    for backend in ("extended", "hqp"):
+        ctrl = control.Controller(
+            r, T.Stack([T.JointLimit(r), ee]), backend=backend, phi_dot=rng_task
+        )
+        q = q_start
+        for _ in range(300):
+            step = ctrl.step(q)
+            q = step.q
+        assert step.errors["ee"] < 1e-4
+        assert rng_task.index(r.state(q)) > 0.5 * index0  # halfway to mid-range (p = 0 there)
+
+
+# ---------------------------------------------------------------------- 7. obstacle formulas
+def test_near_duplicate_critical_points_count_once_and_the_damped_formula_stays_bounded():
+    rng = np.random.default_rng(2)
+    J = rng.normal(size=(3, 7))
+    row = rng.normal(size=7)
+    twin = row + 1e-3 * rng.normal(size=7)
+    N = np.eye(7) - np.linalg.pinv(J) @ J
+    J_do = np.vstack([row, twin])
+    terms = formulas.ObstacleTerms(
+        rng.normal(size=(6, 7)),
+        rng.normal(size=6),
+        J_do,
+        np.array([0.3, 0.5]),
+        np.array([0.04, 0.041]),
+    )
+    assert np.linalg.svd(J_do @ N, compute_uv=False)[-1] < 5e-3
+    kept = terms.deduplicated()
+    assert kept.J_do.shape == (1, 7) and kept.distances[0] == 0.04  # the nearest kept
+    xd = rng.normal(size=3)
+    kw = {"J_o": terms.J_o, "xd_o": terms.xd_o, "J_do": terms.J_do, "xd_do": terms.xd_do}
+    wild = formulas.obstacle_velocity("redefined", J, xd, **kw)
+    calm = formulas.obstacle_velocity("redefined", J, xd, **kw, damping=0.05)
+    assert np.abs(wild).max() > 20.0  # the undamped inverse of σ_min ≈ 1e-3
+    assert np.abs(calm).max() < 10.0
+    np.testing.assert_allclose(J @ calm, J @ wild, atol=1e-8)  # the primary task untouched
+
+
+@pytest.mark.parametrize("formula", ["exact", "redefined"])
+def test_the_lecture_formulas_keep_tracking_on_the_panda_with_a_ball_at_the_elbow(formula):
+    r = robot("panda")
+    s = r.state(r.q0)
+    elbow = s.position("panda_link4")
+    hand = s.position(r.ee_frame)
+    balls = [robots.Sphere(0.05, position=elbow + np.array([0.1, 0.08, 0.0]), name="ball")]
+    track = T.FrameTask(r.ee_frame, hand, mode="position", gain=2.0, name="tracking")
+    avoid = T.ObstacleLimit(balls, d_safe=0.03, d_influence=0.15, gain=0.5)
+    stack = T.Stack([T.JointLimit(r), avoid, track, T.PostureTask(r, r.q0, gain=0.5)])
+    ctrl = control.Controller(r, stack, backend="augmented", obstacle_formula=formula)
+    q, errors, peak = r.q0, [], 0.0
+    for k in range(400):
+        t = k * DT
+        track.set_target(
+            hand + 0.15 * np.array([0.0, math.sin(t), 0.5 * (1 - math.cos(t))]),
+            velocity=0.15 * np.array([0.0, math.cos(t), 0.5 * math.sin(t)]),
+        )
+        step = ctrl.step(q)
+        q = step.q
+        errors.append(step.errors["tracking"])
+        peak = max(peak, float(np.abs(step.v).max()))
+    assert peak <= r.velocity_limit.max() + 1e-9
+    assert max(errors) < 0.01  # tracking never freezes (before: grew to 1.22 m)
+
+
+# ---------------------------------------------------------------------- 8. robots from URDF
+def test_urdf_robots_get_a_real_end_effector_a_regular_posture_and_their_feet():
+    kinova = robot("kinova")
+    assert kinova.ee_frame == "j2s6s200_end_effector"  # the SRDF's, not a finger tip
+    assert "end effector 'j2s6s200_end_effector' from the SRDF" in kinova.description
+    ur5 = robot("ur5")
+    J = ur5.state(ur5.q0).jacobian(ur5.ee_frame)
+    assert np.linalg.svd(J, compute_uv=False)[-1] > 0.05  # all-zeros q0 had σ_min 2e-17
+    go1 = robot("go1")
+    assert go1.ee_frame == "FL_foot" and "ultraSound" not in go1.ee_frame
+    for name in ("go1", "solo12"):
+        legged = robot(name)
+        support = T.SupportPolygonLimit.from_state(legged.state(legged.q0))
+        assert support.vertices.shape == (4, 2)
+        assert support.violation(legged.state(legged.q0)) == 0.0  # standing: CoM inside
+
+
+def test_from_urdf_without_an_srdf_takes_the_longest_chains_tip_and_says_so():
+    share = robots.example_robot_data_share() / "example-robot-data" / "robots"
+    r = robots.from_urdf(share / "ur_description/urdf/ur5_robot.urdf")
+    assert r.ee_frame in ("tool0", "ee_link")
+    assert "tip of the longest chain" in r.description
+    assert "mid-range posture" in r.description
+
+
+def test_a_legged_robot_without_named_feet_gets_a_clear_support_error():
+    share = robots.example_robot_data_share() / "example-robot-data" / "robots"
+    go1 = robots.from_urdf(share / "go1_description/urdf/go1.urdf", floating_base=True)
+    with pytest.raises(hqp.InvalidTargetError, match="contact_frames"):
+        T.SupportPolygonLimit.from_state(go1.state(go1.q0))
+
+
+# ---------------------------------------------------------------------- 9. IK restarts
+def _pose_targets(r, n, seed):
+    rng = np.random.default_rng(seed)
+    lo, hi = r.position_lower, r.position_upper
+    out = []
+    for _ in range(n):
+        q = r.random_configuration(rng)
+        q[r.limited] = np.clip(q[r.limited], lo[r.limited] + 0.05, hi[r.limited] - 0.05)
+        out.append(r.state(q).placement(r.ee_frame))
+    return out
+
+
+def test_ik_restarts_from_a_local_minimum_and_says_which_it_was():
+    r = robot("xarm7")
+    targets = _pose_targets(r, 30, seed=4)
+    stuck = None
+    for target in targets:
+        stack = T.Stack([T.FrameTask(r.ee_frame, target, name="ee")])
+        once = control.inverse_kinematics(r, stack, r.q0)
+        if once.reason == "local_minimum":
+            stuck = target
+            break
+    assert stuck is not None
+    stack = T.Stack([T.FrameTask(r.ee_frame, stuck, name="ee")])
+    again = control.inverse_kinematics(r, stack, r.q0, restarts=10, rng=1)
+    assert again.converged and again.attempts > 1
+    far = r.state(r.q0).position(r.ee_frame) + np.array([3.0, 0.0, 0.0])
+    stack = T.Stack([T.FrameTask(r.ee_frame, far, mode="position", name="ee")])
+    out = control.inverse_kinematics(r, stack, r.q0, restarts=5, rng=1)
+    assert out.reason == "unreachable" and out.attempts == 1  # proven: no restart wasted
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["panda", "xarm7"])
+def test_ik_with_restarts_reaches_99_of_100_reachable_pose_targets(name):
+    r = robot(name)
+    reached = 0
+    for target in _pose_targets(r, 100, seed=9):
+        stack = T.Stack([T.FrameTask(r.ee_frame, target, name="ee")])
+        result = control.inverse_kinematics(r, stack, r.q0, restarts=5, rng=0)
+        reached += result.converged
+        assert r.within_limits(result.q)
+    # Without restarts: 91 (Panda) and 97 (xArm7); Pink 4.4: 92 and 97.
+    assert reached >= 99
+
+
+# ---------------------------------------------------------------------- 10. acceleration limits
+def test_declared_acceleration_limits_hold_at_every_tick_through_and_after_a_switch():
+    r = robots.load("planar", n=4, link_length=0.5)
+    a_max = 20.0  # rad/s²
+    ball = robots.Sphere(0.1, position=[1.2, 0.0, 0.0], name="ball")
+    track = T.FrameTask("ee", [1.2, 0.8, 0.0], mode="position", mask=[True, True, False], gain=5.0)
+    avoid = T.ObstacleLimit([ball], d_safe=0.05, d_influence=0.25, name="obstacle")
+    limits = T.JointLimit(r, acceleration=a_max)
+    stack = T.Stack([limits, avoid, track, T.PostureTask(r, r.q0)])
+    ctrl = control.Controller(r, stack, dt=DT, blend_time=0.3)
+    q = r.q0
+    for _ in range(200):
+        q = ctrl.step(q).q
+    v_prev, jumps = ctrl.velocity, []
+    for k in range(300):
+        if k == 150:
+            stack.reorder([["joint limits"], [track.name], ["obstacle"], ["posture"]])
+        track.set_target([1.2, 0.8 - 1.6 * k / 300, 0.0], velocity=[0.0, -1.6 / 3.0, 0.0])
+        step = ctrl.step(q)
+        q = step.q
+        jumps.append(np.abs(step.v - v_prev).max())
+        v_prev = step.v
+    assert max(jumps) <= a_max * DT + 1e-9  # 0.2 rad/s a tick, before, during and after
+    assert max(jumps[150:]) > 0.5 * a_max * DT  # the switch did ask for a change
+
+
+def test_a_priority_switch_is_blended_with_the_same_previous_velocity_for_both_orders():
+    r = robot("panda")
+    tgt = r.state(r.q0).placement(r.ee_frame)
+    ee = T.FrameTask(r.ee_frame, tgt, gain=5.0, name="ee")
+    post = T.PostureTask(r, r.integrate(r.q0, np.full(7, 0.3)), gain=2.0)
+    stack = T.Stack([T.JointLimit(r, acceleration=5.0), ee, post])
+    ctrl = control.Controller(r, stack, dt=DT, blend_time=0.2)
+    q = r.q0
+    for _ in range(30):
+        q = ctrl.step(q).q
+    stack.reorder([["joint limits"], ["posture"], ["ee"]])
+    v_prev = ctrl.velocity
+    for _ in range(60):
+        step = ctrl.step(q)
+        q = step.q
+        assert np.abs(step.v - v_prev).max() <= 5.0 * DT + 1e-9
+        v_prev = step.v
+    assert step.blend == 1.0
