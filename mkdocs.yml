@@ -66,6 +66,7 @@ nav:
   - Guides:
       - Theory of the backends: theory.md
       - Tasks and control: tasks.md
+      - "Stacks: expressions and files": stacks.md
       - Robots: robots.md
       - Torque control: dynamics.md
       - Planning: planning.md

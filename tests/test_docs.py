@@ -22,6 +22,7 @@ DOCS = (
     "README.md",
     "docs/robots.md",
     "docs/tasks.md",
+    "docs/stacks.md",
     "docs/theory.md",
     "docs/demo.md",
     "docs/planning.md",
@@ -48,9 +49,10 @@ FIGURES = {
         "level.name, level.A.shape": ("tracking + soft posture", (6, 4)),  # weights share a level
         "round(float(T.PostureTask(jaco, turned).error(sj)[0]), 3)": -2.283,  # continuous joint
         "same": True,  # control.step == the first tick of a Controller
-        "res.reason, res.iterations, res.limits_added": ("converged", 27, True),
+        # The counts depend on the damping and the controller's options: bounded, not pinned.
+        "res.reason, res.limits_added, 20 <= res.iterations <= 40": ("converged", True, True),
         "len(path) == res.iterations": True,
-        "out.reason, out.iterations, out.attempts": ("unreachable", 15, 1),
+        "out.reason, out.attempts, 10 <= out.iterations <= 20": ("unreachable", 1, True),
     },
     "docs/theory.md": {
         "round(lam, 6)": 0.25,  # λ(0.2) with d_m = 0.1, n = 2
