@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from _robot_fixtures import robot
 
@@ -384,6 +385,31 @@ def test_the_lecture_formulas_keep_tracking_on_the_panda_with_a_ball_at_the_elbo
         peak = max(peak, float(np.abs(step.v).max()))
     assert peak <= r.velocity_limit.max() + 1e-9
     assert max(errors) < 0.01  # tracking never freezes (before: grew to 1.22 m)
+
+
+@pytest.mark.parametrize("mode", ["pose", "orientation"])
+def test_a_pose_target_moving_with_its_twist_as_feed_forward_is_tracked_without_lag(mode):
+    r = robot("panda")
+    start = r.state(r.q0).placement(r.ee_frame)
+    v, w = np.array([0.0, 0.1, 0.05]), np.array([0.0, 0.0, 0.3])  # m/s, rad/s, world frame
+
+    def largest_lag(feed_forward):
+        task = T.FrameTask(r.ee_frame, start, mode=mode, gain=5.0, name="ee")
+        ctrl = control.Controller(r, T.Stack([T.JointLimit(r), task]), dt=DT)
+        q, lag = r.q0, []
+        for k in range(150):
+            t = k * DT
+            target = pin.SE3(pin.exp3(w * t) @ start.rotation, start.translation + v * t)
+            twist = np.concatenate([v, w]) if mode == "pose" else w
+            task.set_target(target, velocity=twist if feed_forward else None)
+            step = ctrl.step(q)
+            q = step.q
+            lag.append(step.errors["ee"])
+        return max(lag[50:])
+
+    without = largest_lag(False)
+    assert without > 0.05  # the lag speed / gain of a target without feed-forward
+    assert largest_lag(True) < 0.02 * without
 
 
 # ---------------------------------------------------------------------- 8. robots from URDF

@@ -35,10 +35,11 @@ def test_a_bad_frame_target_is_refused_and_the_old_target_kept(bad, message):
     np.testing.assert_array_equal(task.target.translation, [1.0, 2.0, 3.0])
 
 
-def test_a_feed_forward_velocity_needs_position_mode():
+def test_a_pose_target_velocity_needs_the_six_entries_of_a_twist_and_a_bad_one_changes_nothing():
     task = T.FrameTask("ee", pin.SE3.Identity(), mode="pose")
-    with pytest.raises(T.InvalidTargetError, match="needs mode 'position'"):
-        task.set_target(pin.SE3.Identity(), velocity=[0.0, 0.1, 0.0])
+    with pytest.raises(T.InvalidTargetError, match="velocity has length 3, expected 6"):
+        task.set_target(pin.SE3.Random(), velocity=[0.0, 0.1, 0.0])
+    assert task.target.isIdentity() and task.target_velocity is None
 
 
 def test_a_bad_com_target_is_refused_and_the_old_target_kept():

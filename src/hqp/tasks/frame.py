@@ -131,23 +131,26 @@ class FrameTask(Task):
 
         Args:
             target: See the class docstring.
-            velocity: Feed-forward velocity of a moving target (``"position"``
-                mode): ``ṗ*`` (3,) in m/s, world frame; the rows become
-                ``J q̇ = ṗ* + gain · e``, so a target moving at constant speed
-                is tracked without lag. ``None`` for a still target.
+            velocity: Feed-forward velocity of a moving target, so a target
+                moving at constant speed is tracked without lag: ``"position"``
+                mode, ``ṗ*`` (3,) in m/s, world frame; ``"orientation"`` mode,
+                ``ω*`` (3,) in rad/s, world frame; ``"pose"`` mode, ``[ṗ*; ω*]``
+                (6,), world frame (the target frame's origin velocity and its
+                angular velocity). The rows become ``J q̇ = ẋ* + gain · e``,
+                with ``ẋ*`` expressed as the error is (the frame's axes for
+                orientation and pose, to first order in the error). ``None``
+                for a still target.
 
         Raises:
             InvalidTargetError: See :func:`as_se3`, or a bad velocity.
         """
         pose = as_se3(target, f"task {self.name!r}: target")
-        if velocity is None:
-            feedforward = None
-        elif self.mode != "position":
-            raise InvalidTargetError(
-                f"task {self.name!r}: a feed-forward velocity needs mode 'position'"
-            )
-        else:
-            feedforward = check_target_vector(velocity, 3, f"task {self.name!r}: velocity")
+        size = {"position": 3, "orientation": 3, "pose": 6}[self.mode]
+        feedforward = (
+            None
+            if velocity is None
+            else check_target_vector(velocity, size, f"task {self.name!r}: velocity")
+        )
         self.target, self.target_velocity = pose, feedforward
 
     def set_target_from_state(self, state: RobotState) -> None:
@@ -192,8 +195,24 @@ class FrameTask(Task):
         return self._full(state)[1][self.mask]
 
     def feedforward(self, state: RobotState) -> NDArray[np.float64] | None:
-        """``ṗ*`` of the selected axes when a target velocity is set."""
-        return None if self.target_velocity is None else self.target_velocity[self.mask]
+        """``ẋ*`` of the selected axes when a target velocity is set (see :meth:`set_target`).
+
+        Position: ``ṗ*`` (world axes). Orientation: ``Rᵀ ω*`` (frame axes).
+        Pose: ``[Rᵀ (ṗ* + ω* × (p − p*)); Rᵀ ω*]``, the target's twist seen
+        at the frame's origin, in the frame's axes (the error's, to first order).
+        """
+        if self.target_velocity is None:
+            return None
+        xd = self.target_velocity
+        if self.mode == "position":
+            return xd[self.mask]
+        T = state.placement(self.frame)
+        R = T.rotation
+        if self.mode == "orientation":
+            return (R.T @ xd)[self.mask]
+        v, w = xd[:3], xd[3:]
+        v_at_frame = v + np.cross(w, T.translation - self.target.translation)
+        return np.concatenate([R.T @ v_at_frame, R.T @ w])[self.mask]
 
 
 class RelativeFrameTask(Task):

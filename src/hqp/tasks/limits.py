@@ -62,6 +62,10 @@ class JointLimit(Limit):
         super().__init__(name=name)
         self.gain = None if gain is None else positive(gain, f"limit {name!r}: gain")
         margin = non_negative(margin, f"limit {name!r}: margin")
+        #: Whether the velocity limits are rows (as given).
+        self.velocity = bool(velocity)
+        #: Guard band inside each position limit (rad or m, as given).
+        self.margin = margin
         self._robot_name, self._nq, self._nv = robot.name, robot.nq, robot.nv
         self._iv = robot.joint_velocity_indices
         bounded = robot.joint_position_bounded
