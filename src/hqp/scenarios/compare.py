@@ -15,11 +15,13 @@ are wall-clock measurements and differ from run to run.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import multiprocessing
 import operator
-from collections.abc import Iterable, Mapping, Sequence
+import os
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -233,7 +235,10 @@ def run_jobs(
 
     Args:
         jobs: From :func:`expand`.
-        workers: Local processes (1: in this process). Ignored with ``scheduler``.
+        workers: Local processes (1: in this process), started as a Dask nanny
+            starts its workers: a fresh interpreter with one BLAS thread
+            (``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``
+            = 1 unless set). Ignored with ``scheduler``.
         scheduler: A Dask distributed scheduler's address (``"tcp://host:8786"``)
             or a ``distributed.Client``; every worker needs hqp installed.
         progress: Show a progress bar (tqdm, on stderr).
@@ -259,12 +264,32 @@ def run_jobs(
                 bar.update()
         else:
             context = multiprocessing.get_context("spawn")  # a fresh interpreter, as a Dask worker
-            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            with (
+                _worker_environment(),
+                ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool,
+            ):
                 futures = {pool.submit(execute, job): job.index for job in jobs}
                 for future in as_completed(futures):
                     runs[slot[futures[future]]] = future.result()
                     bar.update()
     return [r for r in runs if r is not None]
+
+
+#: What a Dask nanny sets for its workers (distributed's ``nanny.pre-spawn-environ``): one
+#: BLAS thread per process, so that N processes on N cores do not fight over them.
+_WORKER_ENVIRONMENT = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _worker_environment() -> Iterator[None]:
+    """Set :data:`_WORKER_ENVIRONMENT` (where the user has not) while worker processes start."""
+    added = {k: v for k, v in _WORKER_ENVIRONMENT.items() if k not in os.environ}
+    os.environ.update(added)
+    try:
+        yield
+    finally:
+        for key in added:
+            os.environ.pop(key, None)
 
 
 def _run_dask(jobs: Sequence[Job], scheduler: Any, runs: list, slot: dict, bar: Any) -> None:

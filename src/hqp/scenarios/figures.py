@@ -639,10 +639,12 @@ def backends_figure(df: pd.DataFrame, scenario: str) -> Figure:
             stats = sub.groupby("who", sort=False)[metric].agg(["mean", "min", "max"])
             stats = stats.reindex(whos)
             x = np.arange(len(whos)) + (j - (len(variants) - 1) / 2) * width
-            mean = stats["mean"].to_numpy(float)
-            lo, hi = stats["min"].to_numpy(float), stats["max"].to_numpy(float)
-            err = np.vstack([mean - lo, hi - mean])
-            ax.bar(x, mean, width, yerr=np.nan_to_num(err), label=variant, color=_COLORS[j % 6])
+            mean, lo, hi = (
+                np.where(np.isfinite(a), a, np.nan)
+                for a in (stats[k].to_numpy(float) for k in ("mean", "min", "max"))
+            )
+            err = np.nan_to_num(np.vstack([mean - lo, hi - mean]))
+            ax.bar(x, mean, width, yerr=err, label=variant, color=_COLORS[j % 6])
         ax.set_xticks(np.arange(len(whos)), whos, rotation=45, ha="right", fontsize=7)
         ax.set_title(metric, fontsize=9)
         ax.grid(alpha=0.3, axis="y")
@@ -657,7 +659,8 @@ def _save(fig: Figure, path: Path, formats: Sequence[str]) -> list[Path]:
     for fmt in formats:
         target = path.with_suffix(f".{fmt}")
         metadata = {"Date": None} if fmt in ("svg", "pdf") else {"Software": None}
-        fig.savefig(target, format=fmt, metadata=metadata)
+        extra = {"pil_kwargs": {"optimize": True}} if fmt == "png" else {}
+        fig.savefig(target, format=fmt, metadata=metadata, **extra)
         out.append(target)
     return out
 

@@ -170,7 +170,7 @@ def _cspace(setup: Setup) -> Trace:
         d = [arm.state(q).distances([ball])[0].distance for q in qs]
         goal = [float(np.linalg.norm(wrapped(q - B))) for q in qs]
         steps = np.diff(np.vstack([iterates[:1], iterates]), axis=0)
-        return trace(
+        out = trace(
             arm,
             dt=1.0,  # one descent iteration per "tick"
             q=qs,
@@ -181,6 +181,8 @@ def _cspace(setup: Setup) -> Trace:
             series={"distance": d, "potential": [field.value(x) for x in iterates]},
             info=info,
         )
+        out.limited[:] = False  # the lecture's CS: no joint limits, q1 and q2 wrap at ±π
+        return out
     posture = tasks.PostureTask(arm, A, gain=2.0, name="posture")
     avoid = tasks.ObstacleLimit([ball], d_safe=0.05, d_influence=0.25, gain=0.5)
     stack = tasks.Stack([avoid, posture])
@@ -197,7 +199,9 @@ def _cspace(setup: Setup) -> Trace:
             "goal": float(np.linalg.norm(wrapped(q - B))),
         }
 
-    return drive(arm, stack, A, setup, ticks=setup["steps"], before=before, after=after, info=info)
+    out = drive(arm, stack, A, setup, ticks=setup["steps"], before=before, after=after, info=info)
+    out.limited[:] = False  # the lecture's CS: no joint limits, q1 and q2 wrap at ±π
+    return out
 
 
 def _cspace_metrics(trace: Trace) -> dict[str, float]:
