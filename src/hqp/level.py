@@ -116,6 +116,46 @@ class Level:
         object.__setattr__(self, "name", name)
         object.__setattr__(self, "n", n)
 
+    @classmethod
+    def from_rows(
+        cls,
+        A: np.ndarray | None,
+        b: np.ndarray | None,
+        C: np.ndarray | None,
+        lower: np.ndarray | None,
+        upper: np.ndarray | None,
+        *,
+        name: str | None = None,
+    ) -> Level:
+        """A level from arrays a caller built itself with the right shapes (the control tick).
+
+        One check stays, that every entry is finite (a NaN from a task must
+        not reach a solver; bounds may be ±inf); shapes, partners and interval
+        order are taken as given. The arrays are used as they are, not copied:
+        pass arrays nobody else writes to. For anything else use the
+        constructor, which validates and copies.
+
+        Raises:
+            InvalidLevelError: A non-finite entry (naming the level and the array).
+        """
+        label = f"level {name!r}" if name is not None else "level"
+        for what, a in (("A", A), ("b", b), ("C", C)):
+            if a is not None and not np.isfinite(a).all():
+                raise InvalidLevelError(f"{label}: {what} has a non-finite entry")
+        for what, a in (("lower", lower), ("upper", upper)):
+            if a is not None and np.isnan(a).any():
+                raise InvalidLevelError(f"{label}: {what} has a NaN entry")
+        self = object.__new__(cls)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "C", C)
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+        object.__setattr__(self, "name", name)
+        n = (A if A is not None else C).shape[1]
+        object.__setattr__(self, "n", int(n))
+        return self
+
     @property
     def n_eq(self) -> int:
         """Number of equality rows."""

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from hqp._checks import in_interval, non_negative, positive
@@ -287,16 +288,32 @@ def _scale_into(v: NDArray[np.float64], limit: Limit, tick: Tick) -> NDArray[np.
     return v
 
 
-def _report(order: Levels, state: RobotState) -> tuple[dict[str, float], float]:
-    """Every entry's figure (task error, limit violation) and the smallest watched distance."""
+def _report(
+    order: Levels, state: RobotState, objectives: Mapping[str, Objective] | None = None
+) -> tuple[dict[str, float], float]:
+    """Every entry's figure (task error, limit violation) and the smallest watched distance.
+
+    A task whose rows this tick already carry its error reports ``||e||`` from
+    them (``Task.measure`` would compute the error a second time).
+    """
     errors: dict[str, float] = {}
     d_min = math.inf
     for level in order:
         for item in level:
+            obj = None if objectives is None else objectives.get(item.name)
+            if obj is not None and obj.error is not None and isinstance(item, Task):
+                e = obj.error
+                errors[item.name] = float(np.sqrt(e @ e))
+                continue
             m = item.measure(state)
             errors[item.name] = m.error
             d_min = min(d_min, m.min_distance)
     return errors, d_min
+
+
+def _integrate(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], dt: float):
+    """``q ⊕ v dt`` (``pinocchio.integrate``) for a checked ``q`` and a solver's ``v``."""
+    return np.asarray(pin.integrate(robot.model, q, v * dt), dtype=float)
 
 
 def _order_names(order: Levels) -> tuple[tuple[str, ...], ...]:
@@ -346,12 +363,13 @@ def step(
     _, order = stack.snapshot()
     state = robot.state(q)
     tick = Tick(state, dt, v_prev)
+    objectives: dict[str, Objective] = {}
     t0 = time.perf_counter()
-    v, solution = _velocity(order, tick, opts, phi_dot=phi)
+    v, solution = _velocity(order, tick, opts, objectives, phi_dot=phi)
     solve_time = time.perf_counter() - t0
-    errors, d_min = _report(order, state)
+    errors, d_min = _report(order, state, objectives)
     return StepResult(
-        q=robot.integrate(q, v, dt),
+        q=_integrate(robot, q, v, dt),
         v=v,
         solution=solution,
         errors=errors,
@@ -511,11 +529,11 @@ class Controller:
         else:
             self._guard.reset()
 
-        errors, d_min = _report(order, state)
+        errors, d_min = _report(order, state, objectives)
         self._v = v
         self._started = True
         return StepResult(
-            q=self.robot.integrate(q, v, self.dt),
+            q=_integrate(self.robot, q, v, self.dt),
             v=v,
             solution=solution,
             errors=errors,

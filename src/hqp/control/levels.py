@@ -76,20 +76,19 @@ def build_level(
         lo.append(con.lower)
         hi.append(con.upper)
     name = level_name(items)
-    if A and C:
-        return Level(
-            np.vstack(A),
-            np.concatenate(b),
-            C=np.vstack(C),
-            lower=np.concatenate(lo),
-            upper=np.concatenate(hi),
-            name=name,
-        )
-    if C:
-        return Level(C=np.vstack(C), lower=np.concatenate(lo), upper=np.concatenate(hi), name=name)
+    Am = bm = Cm = lom = him = None
     if A:
-        return Level(np.vstack(A), np.concatenate(b), name=name)
-    return Level(np.zeros((0, nv)), np.zeros(0), name=name)
+        Am, bm = (A[0], b[0]) if len(A) == 1 else (np.vstack(A), np.concatenate(b))
+    if C:
+        if len(C) == 1:
+            Cm, lom, him = C[0], lo[0], hi[0]
+        else:
+            Cm, lom, him = np.vstack(C), np.concatenate(lo), np.concatenate(hi)
+    if Am is None and Cm is None:
+        Am, bm = np.zeros((0, nv)), np.zeros(0)
+    # The rows come from the stack's own entries, in the right shapes: one
+    # finite check instead of the constructor's validation and copies.
+    return Level.from_rows(Am, bm, Cm, lom, him, name=name)
 
 
 def build_levels(

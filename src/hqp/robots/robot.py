@@ -607,8 +607,9 @@ class Robot:
         """Run the kinematics for ``q`` once and return the per-tick state.
 
         One pass: forward kinematics and joint Jacobians
-        (``computeJointJacobians``), frame placements, centre of mass and its
-        Jacobian, collision-geometry placements. The state reads from this
+        (``computeJointJacobians``) and frame placements; the centre of mass
+        and its Jacobian and the collision-geometry placements are derived
+        from the same pass on first use. The state reads from this
         robot's workspace, so the previous state becomes stale (reading it
         raises :class:`~hqp.robots.StaleStateError`).
 
@@ -626,11 +627,10 @@ class Robot:
         model, data = self._model, ws.data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        com_jacobian = np.array(pin.jacobianCenterOfMass(model, data, True), dtype=float)
-        com = np.array(data.com[0], dtype=float)
-        pin.updateGeometryPlacements(model, data, self._collision_model, ws.geometry_data)
         q.setflags(write=False)
-        return RobotState(self, ws, q, com, com_jacobian)
+        # The centre of mass and the collision placements are read on first use
+        # (RobotState), from the same pass: a tick that needs neither skips them.
+        return RobotState(self, ws, q)
 
     def clone(self) -> Robot:
         """Return a robot sharing this one's models, with its own workspace.

@@ -66,6 +66,7 @@ class RobotState:
         "_com",
         "_com_jacobian",
         "_generation",
+        "_geometry_ready",
         "_memo",
         "_oMg",
         "_q",
@@ -74,22 +75,14 @@ class RobotState:
         "_ws",
     )
 
-    def __init__(
-        self,
-        robot: Robot,
-        workspace: _Workspace,
-        q: np.ndarray,
-        com: np.ndarray,
-        com_jacobian: np.ndarray,
-    ) -> None:
+    def __init__(self, robot: Robot, workspace: _Workspace, q: np.ndarray) -> None:
         self._robot = robot
         self._ws = workspace
         self._generation = workspace.generation
         self._q = q
-        com.setflags(write=False)
-        com_jacobian.setflags(write=False)
-        self._com = com
-        self._com_jacobian = com_jacobian
+        self._com: np.ndarray | None = None
+        self._com_jacobian: np.ndarray | None = None
+        self._geometry_ready = False
         self._J: np.ndarray | None = None
         self._centres: np.ndarray | None = None
         self._oMg: list[pin.SE3] | None = None
@@ -142,14 +135,26 @@ class RobotState:
         """The Pinocchio data holding this tick's kinematics.
 
         It is the robot's workspace: valid only until the next ``robot.state()``.
-        ``oMi``, ``oMf``, ``J`` (joint Jacobians), ``com[0]`` and ``Jcom`` are filled.
+        ``oMi``, ``oMf`` and ``J`` (joint Jacobians) are filled; ``com[0]`` and
+        ``Jcom`` once :attr:`com` or :attr:`com_jacobian` has been read.
         """
         return self._live().data
 
     @property
     def geometry_data(self) -> pin.GeometryData:
         """Pinocchio geometry data with this tick's collision placements (``oMg``)."""
-        return self._live().geometry_data
+        return self._geometry()
+
+    def _geometry(self) -> pin.GeometryData:
+        """The workspace's geometry data, its placements updated from this state once."""
+        ws = self._live()
+        if not self._geometry_ready:
+            robot = self._robot
+            pin.updateGeometryPlacements(
+                robot.model, ws.data, robot.collision_model, ws.geometry_data
+            )
+            self._geometry_ready = True
+        return ws.geometry_data
 
     def _frame(self, name: str) -> int:
         return self._robot.frame_id(name)
@@ -199,16 +204,30 @@ class RobotState:
         ws = self._live()
         return np.array(pin.getFrameJacobian(self._robot.model, ws.data, fid, reference))
 
+    def _com_terms(self) -> None:
+        data = self._live().data
+        J = np.array(pin.jacobianCenterOfMass(self._robot.model, data, True), dtype=float)
+        c = np.array(data.com[0], dtype=float)
+        J.setflags(write=False)
+        c.setflags(write=False)
+        self._com, self._com_jacobian = c, J
+
     @property
     def com(self) -> np.ndarray:
         """Centre of mass (3,) in the world frame, metres (read-only)."""
-        self._live()
+        if self._com is None:
+            self._com_terms()
+        else:
+            self._live()
         return self._com
 
     @property
     def com_jacobian(self) -> np.ndarray:
         """Centre-of-mass Jacobian (3, nv), world frame (read-only)."""
-        self._live()
+        if self._com_jacobian is None:
+            self._com_terms()
+        else:
+            self._live()
         return self._com_jacobian
 
     # ------------------------------------------------------------------ dynamics
@@ -394,12 +413,12 @@ class RobotState:
             UnknownFrameError: Unknown geometry name (close matches listed).
         """
         gid = self._robot.geometry_id(name)
-        return pin.SE3(self._live().geometry_data.oMg[gid])
+        return pin.SE3(self._geometry().oMg[gid])
 
     def _placements(self) -> list[pin.SE3]:
         """World placements of the collision objects, read from Pinocchio once per state."""
         if self._oMg is None:
-            self._oMg = list(self._live().geometry_data.oMg)
+            self._oMg = list(self._geometry().oMg)
         return self._oMg
 
     def _geometry_centres(self) -> np.ndarray:
@@ -551,7 +570,7 @@ class RobotState:
             InvalidGeometryError: ``max_distance`` is NaN.
         """
         md = check_max_distance(max_distance)
-        ws = self._live()
+        self._live()
         index = self._robot.bodies
         pairs = index.pairs
         out: list[DistancePair] = []
@@ -568,7 +587,7 @@ class RobotState:
                 - r[pairs[:, 1]]
             )
             candidates = np.flatnonzero(gaps <= md).tolist()
-        gm, gd = self._robot.collision_model, ws.geometry_data
+        gm, gd = self._robot.collision_model, self._geometry()
         found_d: list[float] = []
         found_k: list[int] = []
         triples: list[np.ndarray] = []

@@ -79,10 +79,18 @@ class Tick:
 
 @dataclass(frozen=True)
 class Objective:
-    """Equality rows ``A q̇ ≈ b`` (nv columns; zero rows allowed)."""
+    """Equality rows ``A q̇ ≈ b`` (nv columns; zero rows allowed).
+
+    Attributes:
+        A: Rows (m, nv).
+        b: Targets (m,).
+        error: The task's error ``e`` this tick, when the task has one (a
+            controller reports ``||e||`` from it without recomputing it).
+    """
 
     A: NDArray[np.float64]
     b: NDArray[np.float64]
+    error: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -241,11 +249,12 @@ class Task(StackItem):
     def objective(self, tick: Tick) -> Objective:
         """The rows ``J q̇ = ẋ* + gain · e`` at this tick."""
         e, J = self.error_and_jacobian(tick.state)
-        b = self.gain * np.asarray(e, dtype=float)
+        e = np.asarray(e, dtype=float)
+        b = self.gain * e
         xd = self.feedforward(tick.state)
         if xd is not None:
             b = b + xd
-        return Objective(np.asarray(J, dtype=float), b)
+        return Objective(np.asarray(J, dtype=float), b, e)
 
     def error_norm(self, state: RobotState) -> float:
         """``||e||₂``, the figure reported per task by the controller and IK."""
