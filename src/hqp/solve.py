@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -124,7 +125,8 @@ def solve(
         qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
         lam = 0.0 if damping is None else _level_dampings(damping, len(levels))
         t0 = time.perf_counter()
-        cascade = solve_cascade(levels, solver=qp_solver, damping=lam, phi_dot=phi)
+        with blas_threads(levels[0].n):
+            cascade = solve_cascade(levels, solver=qp_solver, damping=lam, phi_dot=phi)
         elapsed = time.perf_counter() - t0
         if cascade.failed:
             notes.append(
@@ -167,7 +169,8 @@ def solve(
 
     method = _projector_method(backend, levels, damping, priority_weights, alpha, phi)
     t0 = time.perf_counter()
-    x, active = solve_with_active_set(levels, method)
+    with blas_threads(levels[0].n):
+        x, active = solve_with_active_set(levels, method)
     elapsed = time.perf_counter() - t0
     if any(lv.n_ineq for lv in levels):
         notes.append(INEQUALITY_NOTE)
@@ -180,6 +183,32 @@ def solve(
         active=active,
     )
     return Solution(x, results, backend, None, elapsed, tolerance, tuple(notes))
+
+
+#: From this many columns on, the numpy solvers run with one BLAS thread.
+SINGLE_THREAD_FROM = 16
+_THREADPOOLS: list[Any] = []
+
+
+@contextlib.contextmanager
+def blas_threads(n: int) -> Iterator[None]:
+    """One BLAS thread for the solve of an ``n``-column problem, then the caller's setting back.
+
+    Multithreaded BLAS makes mid-size SVDs many times slower on small
+    machines (a 100 × 100 SVD: 10 ms with two OpenBLAS threads, 4 ms with
+    one, on the 2-core machine of docs/benchmarks.md). The limit is scoped to
+    the solve (``threadpoolctl``), never the user's own numpy; small problems,
+    where threads do not start, skip the ~10 µs it costs.
+    """
+    if n < SINGLE_THREAD_FROM:
+        yield
+        return
+    if not _THREADPOOLS:
+        from threadpoolctl import ThreadpoolController
+
+        _THREADPOOLS.append(ThreadpoolController())
+    with _THREADPOOLS[0].limit(limits=1, user_api="blas"):
+        yield
 
 
 def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:
