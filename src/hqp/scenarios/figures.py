@@ -406,7 +406,7 @@ def _quadruped(scenario: Scenario, runs: list[Run]) -> Figure:
         ax.set_title(
             f"{order.replace('_', ' ')}: CoM past margin {1000 * max(past, 0):.0f} mm", fontsize=9
         )
-        ax.legend(fontsize=6, loc="upper right")
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.55, 1.0))
     ax = fig.add_subplot(grid[1, : max(len(orders) - 1, 1)])
     _series_panel(
         ax,
