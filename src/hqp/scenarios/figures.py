@@ -15,6 +15,7 @@ backends figure and the table.
 
 from __future__ import annotations
 
+import io
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -655,12 +656,21 @@ def backends_figure(df: pd.DataFrame, scenario: str) -> Figure:
 
 
 def _save(fig: Figure, path: Path, formats: Sequence[str]) -> list[Path]:
+    """Save ``fig`` as ``path.<format>`` for each format; PNGs in 256 colours (a third the size)."""
     out = []
     for fmt in formats:
         target = path.with_suffix(f".{fmt}")
-        metadata = {"Date": None} if fmt in ("svg", "pdf") else {"Software": None}
-        extra = {"pil_kwargs": {"optimize": True}} if fmt == "png" else {}
-        fig.savefig(target, format=fmt, metadata=metadata, **extra)
+        if fmt == "png":
+            from PIL import Image
+
+            buffer = io.BytesIO()
+            fig.savefig(buffer, format="png", metadata={"Software": None})
+            buffer.seek(0)
+            with Image.open(buffer) as image:
+                image.convert("RGB").quantize(colors=256).save(target, optimize=True)
+        else:
+            metadata = {"Date": None} if fmt in ("svg", "pdf") else {}
+            fig.savefig(target, format=fmt, metadata=metadata)
         out.append(target)
     return out
 
