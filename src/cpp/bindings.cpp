@@ -1,0 +1,188 @@
+// Python module hqp._cascade: the compiled cascade behind hqp.backends.compiled.
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "cascade.hpp"
+
+namespace nb = nanobind;
+
+namespace {
+
+using Array2 = nb::ndarray<const double, nb::ndim<2>, nb::device::cpu>;
+using Array1 = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
+
+const char* method_name(hqp::Method method) {
+  switch (method) {
+    case hqp::Method::SVD:
+      return "svd";
+    case hqp::Method::QP:
+      return "qp";
+    case hqp::Method::None:
+      return "none";
+  }
+  return "none";
+}
+
+// Views the arrays in place (any strides, C or Fortran order); other dtypes
+// and array-likes are converted to float64, which copies.
+struct Parsed {
+  std::vector<hqp::LevelInput> levels;
+  std::vector<Array2> matrices;  // keep converted arrays alive
+  std::vector<Array1> vectors;
+};
+
+[[noreturn]] void bad_level(size_t k, const std::string& what) {
+  throw nb::value_error(("level " + std::to_string(k) + ": " + what).c_str());
+}
+
+template <class Array>
+bool take(nb::handle obj, Array& out) {
+  return nb::try_cast<Array>(obj, out, /*convert=*/true);
+}
+
+Parsed parse(nb::handle levels_obj) {
+  if (!nb::isinstance<nb::sequence>(levels_obj) || nb::isinstance<nb::str>(levels_obj)) {
+    throw nb::type_error("levels must be a sequence of (A, b, C, lower, upper) tuples");
+  }
+  nb::sequence seq = nb::borrow<nb::sequence>(levels_obj);
+  const size_t count = nb::len(seq);
+  Parsed parsed;
+  parsed.levels.resize(count);
+  parsed.matrices.reserve(2 * count);
+  parsed.vectors.reserve(3 * count);
+  for (size_t k = 0; k < count; ++k) {
+    nb::object item = seq[k];
+    if (!nb::isinstance<nb::sequence>(item) || nb::len(item) != 5) {
+      bad_level(k, "expected a tuple (A, b, C, lower, upper), entries may be None");
+    }
+    hqp::LevelInput& level = parsed.levels[k];
+    const char* names[5] = {"A", "b", "C", "lower", "upper"};
+    for (int i = 0; i < 5; ++i) {
+      nb::object entry = item[i];
+      if (entry.is_none()) continue;
+      if (i == 0 || i == 2) {
+        Array2 array;
+        if (!take(entry, array)) bad_level(k, std::string(names[i]) + " must be a 2-D float array");
+        parsed.matrices.push_back(array);
+        hqp::StridedMatrix view(array.data(), Eigen::Index(array.shape(0)),
+                                Eigen::Index(array.shape(1)),
+                                Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>(array.stride(1),
+                                                                              array.stride(0)));
+        (i == 0 ? level.A : level.C).emplace(view);
+      } else {
+        Array1 array;
+        if (!take(entry, array)) bad_level(k, std::string(names[i]) + " must be a 1-D float array");
+        parsed.vectors.push_back(array);
+        hqp::StridedVector view(array.data(), Eigen::Index(array.shape(0)),
+                                Eigen::InnerStride<Eigen::Dynamic>(array.stride(0)));
+        (i == 1 ? level.b : i == 3 ? level.lower : level.upper).emplace(view);
+      }
+    }
+  }
+  return parsed;
+}
+
+// Wraps a Python callable fallback(P, q, G, h, A, b) -> (y | None, name | None).
+hqp::Fallback make_fallback(nb::object callable) {
+  if (callable.is_none()) return {};
+  return [callable](const hqp::ReferenceQP& qp, Eigen::VectorXd& y, std::string& name) -> bool {
+    nb::gil_scoped_acquire gil;
+    try {
+      nb::object out = callable(nb::cast(qp.P), nb::cast(qp.q), nb::cast(qp.G), nb::cast(qp.h),
+                                nb::cast(qp.A), nb::cast(qp.b));
+      nb::tuple pair = nb::cast<nb::tuple>(out);
+      if (nb::len(pair) != 2 || pair[0].is_none()) return false;
+      y = nb::cast<Eigen::VectorXd>(pair[0]);
+      name = pair[1].is_none() ? std::string() : nb::cast<std::string>(pair[1]);
+      return true;
+    } catch (nb::python_error& error) {
+      // A control loop must not crash on a broken fallback: report, count as failed.
+      error.discard_as_unraisable("hqp._cascade fallback");
+      return false;
+    } catch (const std::exception&) {
+      return false;
+    }
+  };
+}
+
+nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bool warm_start,
+                nb::object fallback, int max_qp_iterations, double damping_scale,
+                double step_trust, double step_ratio, nb::object phi_dot) {
+  Parsed parsed = parse(levels);
+  hqp::Options options;
+  // One λ for every level, or one per level.
+  double lam = 0.0;
+  if (nb::try_cast<double>(damping, lam, /*convert=*/true)) {
+    options.damping.assign(parsed.levels.size(), lam);
+  } else if (!nb::try_cast<std::vector<double>>(damping, options.damping, true)) {
+    throw nb::type_error("damping must be a number or a sequence of numbers");
+  }
+  options.damping_scale = damping_scale;
+  options.step_trust = step_trust;
+  options.step_ratio = step_ratio;
+  if (!phi_dot.is_none()) {
+    Array1 phi;
+    if (!take(phi_dot, phi)) throw nb::type_error("phi_dot must be a 1-D float array");
+    options.phi_dot = hqp::StridedVector(phi.data(), Eigen::Index(phi.shape(0)),
+                                         Eigen::InnerStride<Eigen::Dynamic>(phi.stride(0)));
+  }
+  options.warm_start = warm_start;
+  options.max_qp_iterations = max_qp_iterations;
+  const std::string error = hqp::validate(parsed.levels, options);
+  if (!error.empty()) throw nb::value_error(error.c_str());
+  const hqp::Fallback callback = make_fallback(fallback);
+  hqp::Result result;
+  {
+    nb::gil_scoped_release release;
+    result = cascade.solve(parsed.levels, options, callback);
+  }
+  nb::list methods, solvers, times, failed;
+  for (hqp::Method method : result.methods) methods.append(method_name(method));
+  for (const std::string& solver : result.solvers) {
+    solvers.append(solver.empty() ? nb::none() : nb::cast(solver));
+  }
+  for (double t : result.times) times.append(t);
+  for (int k : result.failed) failed.append(k);
+  nb::list partial, lambdas;
+  for (Eigen::VectorXd& x : result.partial) partial.append(nb::cast(std::move(x)));
+  for (double lam : result.damping) lambdas.append(lam);
+  return nb::make_tuple(nb::cast(std::move(result.x)), methods, solvers, times, failed,
+                        result.minimum_norm, partial, lambdas);
+}
+
+}  // namespace
+
+NB_MODULE(_cascade, m) {
+  m.doc() =
+      "Compiled strict lexicographic QP cascade of backend 'hqp' (see hqp.backends.compiled; "
+      "the numpy reference is hqp.backends.cascade).";
+
+  nb::class_<hqp::Cascade>(m, "Kernel",
+                           "Workspaces and warm-start state for hierarchies of one shape.")
+      .def(nb::init<>())
+      .def("solve", &solve, nb::arg("levels"), nb::arg("damping") = 0.0,
+           nb::arg("warm_start") = true, nb::arg("fallback") = nb::none(),
+           nb::arg("max_qp_iterations") = -1, nb::arg("damping_scale") = 0.0,
+           nb::arg("step_trust") = std::numeric_limits<double>::infinity(),
+           nb::arg("step_ratio") = std::numeric_limits<double>::infinity(),
+           nb::arg("phi_dot") = nb::none(),
+           "Solve levels given as (A, b, C, lower, upper) tuples (entries may be None).\n\n"
+           "Returns (x, methods, solvers, times, failed, minimum_norm, partial, damping).\n"
+           "damping is one lambda or one per level, applied as hqp.backends.cascade does with\n"
+           "DAMPING_SCALE, STEP_TRUST, STEP_RATIO = damping_scale, step_trust, step_ratio;\n"
+           "phi_dot moves the final step towards phi_dot.\n"
+           "fallback, if given, is\n"
+           "called as fallback(P, q, G, h, A, b) -> (y | None, solver name | None) for a QP\n"
+           "the kernel fails on, posed as hqp.backends.cascade poses it to qpsolvers.\n"
+           "max_qp_iterations < 0 is automatic; the GIL is released while solving.")
+      .def("reset", &hqp::Cascade::reset_warm_start, "Forget the warm-start active sets.");
+
+  m.attr("KERNEL_SOLVER") = "hqp-kernel";
+}

@@ -1,0 +1,181 @@
+// Factorisations of the cascade; see factor.hpp.
+#include "factor.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace hqp {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+// Singular values (sorted descending) above max(ATOL, RTOL σ_max): linalg._rank_cut.
+Index rank_cut(const VectorXd& s) {
+  if (s.size() == 0) return 0;
+  const double floor = std::max(ATOL, RTOL * s[0]);
+  Index rank = 0;
+  for (Index i = 0; i < s.size(); ++i) rank += s[i] > floor ? 1 : 0;
+  return rank;
+}
+
+namespace {
+
+// Frobenius norm of the upper triangle of the leading k×k block (Householder
+// QR keeps its reflectors below the diagonal).
+double upper_norm(const MatrixXd& QR, Index k) {
+  double sum = 0.0;
+  for (Index j = 0; j < k; ++j) sum += QR.col(j).head(j + 1).squaredNorm();
+  return std::sqrt(sum);
+}
+
+// Whether the triangular factor R of a QR of M proves rank(M) = k under the
+// reference's floors: σ_min ≥ 1/‖R⁻¹‖_F and σ_max ≤ ‖R‖_F, so the test below
+// implies σ_min > max(ATOL, RTOL σ_max). Fills Rinv = R⁻¹. When it fails the
+// caller takes the SVD, which decides the rank exactly as linalg does.
+bool certified_full_rank(const MatrixXd& QR, Index k, MatrixXd& Rinv) {
+  if (k == 0) return false;
+  Rinv.setIdentity(k, k);
+  QR.topLeftCorner(k, k).triangularView<Eigen::Upper>().solveInPlace(Rinv);
+  if (!Rinv.allFinite()) return false;
+  const double sigma_min_bound = 1.0 / Rinv.norm();
+  return sigma_min_bound > std::max(ATOL, RTOL * upper_norm(QR, k));
+}
+
+// Upper-triangular R̃ with R̃ᵀR̃ = SᵀS + λ²I, S square upper triangular (k×k):
+// the QR of [S; λI], so that the damped Hessian is never formed.
+void damped_factor(const MatrixXd& S, double lam, Eigen::HouseholderQR<MatrixXd>& qr,
+                   MatrixXd& Rd) {
+  const Index k = S.cols();
+  MatrixXd stacked = MatrixXd::Zero(2 * k, k);
+  stacked.topRows(k) = S;
+  stacked.bottomRows(k).diagonal().setConstant(lam);
+  qr.compute(stacked);
+  Rd = qr.matrixQR().topRows(k).triangularView<Eigen::Upper>();
+}
+
+// The SVD the reference takes (Jacobi: the most accurate, and the rank floors
+// see the same singular values to round-off).
+void svd_of(const MatrixXd& M, LevelWork& w, bool thin_u, VectorXd& s, const MatrixXd*& U,
+            const MatrixXd*& V) {
+  w.svd.compute(M, (thin_u ? Eigen::ComputeThinU : 0) | Eigen::ComputeFullV);
+  s = w.svd.singularValues();
+  U = &w.svd.matrixU();
+  V = &w.svd.matrixV();
+}
+
+}  // namespace
+
+void factor(LevelWork& w, double lam) {
+  const Index m = w.M.rows();
+  const Index r = w.M.cols();
+  w.T_identity = false;
+  w.hw.setZero(r);
+  w.aw.setZero(r);
+  const double lam2 = lam * lam;
+  if (m >= r) {  // M = Q R: full column rank means no null space
+    w.qr.compute(w.M);
+    if (certified_full_rank(w.qr.matrixQR(), r, w.Rinv)) {
+      w.rank = r;
+      w.Uty.noalias() = w.qr.householderQ().adjoint() * w.rhs;  // Qᵀ rhs
+      const auto R = w.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>();
+      if (lam == 0.0) {  // ŵ = R z: ½||ŵ − Qᵀrhs||²
+        w.T = w.Rinv;
+        w.aw = -w.Uty.head(r);
+      } else {  // ŵ = R̃ z, R̃ᵀR̃ = RᵀR + λ²I
+        damped_factor(w.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>(), lam,
+                      w.qr_damped, w.Rd);
+        w.T.setIdentity(r, r);
+        w.Rd.triangularView<Eigen::Upper>().solveInPlace(w.T);
+        w.aw.noalias() = R.transpose() * w.Uty.head(r);
+        w.Rd.triangularView<Eigen::Upper>().transpose().solveInPlace(w.aw);
+        w.aw = -w.aw;
+      }
+      w.hw.setOnes();
+      w.Nm.resize(r, 0);
+      return;
+    }
+  } else {  // Mᵀ = Q R, M = Rᵀ Q₁ᵀ: full row rank leaves the null space Q₂
+    w.qr.compute(w.M.transpose());
+    if (certified_full_rank(w.qr.matrixQR(), m, w.Rinv)) {
+      w.rank = m;
+      w.Q = w.qr.householderQ();
+      w.T.resize(r, r);
+      const auto R = w.qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>();
+      if (lam == 0.0) {  // ŵ₁ = Rᵀ Q₁ᵀ z = M z: ½||ŵ₁ − rhs||²
+        w.T.leftCols(m).noalias() = w.Q.leftCols(m) * w.Rinv.transpose();
+        w.aw.head(m) = -w.rhs;
+      } else {  // ŵ₁ = R̃ Q₁ᵀ z, R̃ᵀR̃ = R Rᵀ + λ²I
+        MatrixXd Rt = w.qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>();
+        Rt.transposeInPlace();
+        // [Rᵀ; λI] is lower-over-diagonal; its QR gives R̃ all the same.
+        MatrixXd stacked = MatrixXd::Zero(2 * m, m);
+        stacked.topRows(m) = Rt;
+        stacked.bottomRows(m).diagonal().setConstant(lam);
+        w.qr_damped.compute(stacked);
+        w.Rd = w.qr_damped.matrixQR().topRows(m).triangularView<Eigen::Upper>();
+        MatrixXd Rd_inv = MatrixXd::Identity(m, m);
+        w.Rd.triangularView<Eigen::Upper>().solveInPlace(Rd_inv);
+        w.T.leftCols(m).noalias() = w.Q.leftCols(m) * Rd_inv;
+        w.aw.head(m).noalias() = R * w.rhs;
+        w.Rd.triangularView<Eigen::Upper>().transpose().solveInPlace(w.aw.head(m));
+        w.aw.head(m) = -w.aw.head(m);
+      }
+      w.T.rightCols(r - m) = w.Q.rightCols(r - m);
+      w.hw.head(m).setOnes();
+      w.hw.tail(r - m).setConstant(lam2);
+      w.Nm = w.Q.rightCols(r - m);
+      return;
+    }
+  }
+  // The reference's way: one SVD, singular values at or below the floor cut.
+  VectorXd s;
+  const MatrixXd* U = nullptr;
+  const MatrixXd* V = nullptr;
+  svd_of(w.M, w, true, s, U, V);
+  w.rank = rank_cut(s);
+  w.T = *V;
+  w.Uty.noalias() = U->leftCols(w.rank).transpose() * w.rhs;
+  for (Index i = 0; i < r; ++i) w.hw[i] = lam2 + (i < w.rank ? s[i] * s[i] : 0.0);
+  for (Index i = 0; i < w.rank; ++i) w.aw[i] = -s[i] * w.Uty[i];
+  w.Nm = V->rightCols(r - w.rank);
+}
+
+// Orthonormal null-space basis of K (rows × r), as linalg.nullspace_basis:
+// by a QR when it certifies full rank, by the SVD otherwise. Zero rows (held
+// rows that no longer depend on z) change neither the rank nor the null space.
+void null_basis(const MatrixXd& K_in, LevelWork& w, MatrixXd& out) {
+  const Index r = K_in.cols();
+  Index live = 0;
+  for (Index i = 0; i < K_in.rows(); ++i) live += (K_in.row(i).array() != 0.0).any() ? 1 : 0;
+  MatrixXd K(live, r);
+  for (Index i = 0, j = 0; i < K_in.rows(); ++i) {
+    if ((K_in.row(i).array() != 0.0).any()) K.row(j++) = K_in.row(i);
+  }
+  if (live == 0) {
+    out.setIdentity(r, r);
+    return;
+  }
+  if (live >= r) {
+    w.qr.compute(K);
+    if (certified_full_rank(w.qr.matrixQR(), r, w.Rinv)) {
+      out.resize(r, 0);
+      return;
+    }
+  } else {
+    w.qr.compute(K.transpose());
+    if (certified_full_rank(w.qr.matrixQR(), live, w.Rinv)) {
+      w.Q = w.qr.householderQ();
+      out = w.Q.rightCols(r - live);
+      return;
+    }
+  }
+  VectorXd s;
+  const MatrixXd* U = nullptr;
+  const MatrixXd* V = nullptr;
+  svd_of(K, w, false, s, U, V);
+  out = V->rightCols(r - rank_cut(s));
+}
+
+
+}  // namespace hqp

@@ -1,0 +1,465 @@
+"""The compiled cascade kernel equals the numpy reference cascade.
+
+The reference is :func:`hqp.backends.cascade.solve_cascade` with DAQP (an exact
+active-set solver at 1e-12 tolerances); the kernel is
+:func:`hqp.backends.compiled.solve_cascade_compiled`. Both return the
+minimum-norm lexicographic optimum, which is unique, so ``x`` must agree to
+round-off whatever each does inside.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from _hierarchies import random_equality_hierarchy
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+import hqp
+from hqp import _cascade
+from hqp.backends import compiled
+from hqp.backends.cascade import solve_cascade
+from hqp.backends.compiled import KERNEL_SOLVER, solve_cascade_compiled
+
+try:  # the strategy may move next to the other shared hierarchies
+    from _hierarchies import hierarchies
+except ImportError:
+    from test_solver_properties import hierarchies
+
+REFERENCE_SOLVER = "daqp"
+TOL = 1e-9
+
+
+def _reference(levels, damping=0.0, phi_dot=None, solver=REFERENCE_SOLVER):
+    return solve_cascade(tuple(levels), solver=solver, damping=damping, phi_dot=phi_dot)
+
+
+def _assert_same_x(kernel, reference):
+    scale = 1.0 + np.linalg.norm(reference.x)
+    np.testing.assert_allclose(kernel.x, reference.x, rtol=0, atol=TOL * scale)
+
+
+def _assert_equal(kernel, reference, levels=None, **options):
+    """x (and the per-level records) of the kernel are the reference's.
+
+    DAQP's proximal loop now and then stops ~1e-8 short of a level's optimum
+    (its own tolerance); then the reference cascade run with quadprog decides.
+    """
+    scale = 1.0 + np.linalg.norm(reference.x)
+    if levels is not None and np.max(np.abs(kernel.x - reference.x)) > TOL * scale:
+        reference = _reference(levels, solver="quadprog", **options)
+    _assert_same_x(kernel, reference)
+    # The reference's solvers fail now and then on a level pinned at a vertex
+    # (x does not move there, so x still agrees); the kernel must not fail more.
+    assert set(kernel.failed) <= set(reference.failed)
+    assert kernel.minimum_norm == reference.minimum_norm
+    assert len(kernel.methods) == len(kernel.solvers) == len(kernel.times) == len(kernel.partial)
+    for method, solver in zip(kernel.methods, kernel.solvers, strict=True):
+        assert solver == (KERNEL_SOLVER if method == "qp" else None)
+    np.testing.assert_allclose(kernel.damping, reference.damping, rtol=1e-9, atol=1e-12)
+
+
+def _arrays(levels):
+    return [(lv.A, lv.b, lv.C, lv.lower, lv.upper) for lv in levels]
+
+
+# ---------------------------------------------------------------- property-based
+
+
+@given(levels=hierarchies())
+def test_the_kernel_returns_the_reference_x_on_random_small_hierarchies(levels):
+    _assert_equal(solve_cascade_compiled(levels), _reference(levels), levels)
+
+
+@given(levels=hierarchies(), data=st.data())
+def test_with_a_homogeneous_term_the_kernel_returns_the_reference_x(levels, data):
+    phi = np.array(
+        data.draw(st.lists(st.integers(-3, 3), min_size=levels[0].n, max_size=levels[0].n))
+    )
+    kernel = solve_cascade_compiled(levels, phi_dot=phi)
+    _assert_equal(kernel, _reference(levels, phi_dot=phi), levels, phi_dot=phi)
+
+
+@st.composite
+def equality_hierarchies(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = draw(st.integers(1, 8))
+    rows = draw(st.lists(st.integers(1, 5), min_size=1, max_size=4))
+    return random_equality_hierarchy(rng, n, rows, rank_deficient=draw(st.booleans()))
+
+
+@given(levels=equality_hierarchies(), damping=st.sampled_from([1e-3, 0.1, 1.0]))
+def test_with_damping_on_equality_hierarchies_the_kernel_returns_the_reference_x(levels, damping):
+    kernel = solve_cascade_compiled(levels, damping=damping)
+    _assert_equal(kernel, _reference(levels, damping), levels, damping=damping)
+
+
+@given(levels=hierarchies(), damping=st.sampled_from([1e-3, 0.1, 1.0]))
+def test_with_damping_the_kernel_returns_the_reference_x_where_that_is_well_defined(
+    levels, damping
+):
+    # A damped level's step is taken from the point the levels above reached;
+    # after a QP with several optima (a semidefinite level) that point depends
+    # on the QP solver, and so does the damped answer: the reference's own
+    # solvers then disagree. Where they agree the kernel must agree too.
+    reference = _reference(levels, damping)
+    scale = 1.0 + np.linalg.norm(reference.x)
+    for solver in ("quadprog", "proxqp"):
+        other = solve_cascade(tuple(levels), solver=solver, damping=damping)
+        assume(np.max(np.abs(other.x - reference.x)) <= 1e-11 * scale)
+    _assert_equal(
+        solve_cascade_compiled(levels, damping=damping), reference, levels, damping=damping
+    )
+
+
+def test_one_damping_per_level_is_applied_to_its_level():
+    levels = _robot_like(14, 8, tasks=[6, 6], half_spaces=4)
+    lams = [0.0, 0.0, 0.3, 0.0, 0.05]
+    kernel = solve_cascade_compiled(levels, damping=lams)
+    _assert_equal(kernel, _reference(levels, lams))
+    assert kernel.damping[2] > 0.0 and kernel.damping[3] == 0.0
+
+
+def test_a_limit_level_takes_the_damped_step_only_where_the_exact_one_is_far_too_long():
+    # The task fixes x₀ + x₁; the limit row x₀ + 1.001 x₁ ≤ −1 keeps 0.07 % of
+    # its norm in the freedom left: meeting it exactly takes a step of ~1400,
+    # an algorithmic singularity. The well-posed limit x₂ ≤ −0.5 is exact.
+    levels = [
+        hqp.Level(A=np.array([[1.0, 1.0, 0.0]]), b=[1.0]),
+        hqp.Level(C=np.array([[1.0, 1.001, 0.0]]), upper=-1.0),
+        hqp.Level(C=np.array([[0.0, 0.0, 1.0]]), upper=-0.5),
+        hqp.Level(A=np.eye(3), b=np.zeros(3)),
+    ]
+    exact = solve_cascade_compiled(levels)
+    assert np.linalg.norm(exact.partial[1] - exact.partial[0]) > 1000.0
+    kernel = solve_cascade_compiled(levels, damping=0.1)
+    _assert_equal(kernel, _reference(levels, 0.1))
+    assert kernel.damping[1] == 0.1 and kernel.damping[2] == 0.0
+    assert kernel.methods[1:3] == ["qp", "qp"]
+    assert np.linalg.norm(kernel.partial[1] - kernel.partial[0]) < 100.0
+
+
+def test_levels_with_inequality_rows_are_not_damped_away_from_singularities():
+    rng = np.random.default_rng(5)
+    levels = [
+        hqp.Level(C=np.eye(4), lower=-0.3, upper=0.3),
+        hqp.Level(C=rng.standard_normal((3, 4)), lower=0.5),  # violated at 0: a QP
+        hqp.Level(C=rng.standard_normal((2, 4)), lower=-1.0, upper=0.0),
+    ]
+    undamped = _reference(levels)
+    for damping in (0.1, 1.0):
+        kernel = solve_cascade_compiled(levels, damping=damping)
+        _assert_equal(kernel, undamped)
+        assert kernel.methods[1] == "qp"
+        assert kernel.damping == [0.0, 0.0, 0.0]
+
+
+@st.composite
+def degenerate_hierarchies(draw):
+    """Rank-deficient rows, copies of rows above, pinned and crossing inequality rows."""
+    n = draw(st.integers(2, 7))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    pool = rng.integers(-2, 3, size=(4, n)).astype(float)  # rows are drawn from a few
+    levels = []
+    for i in range(draw(st.integers(2, 5))):
+        kind = draw(st.sampled_from(["eq", "ineq", "both"]))
+        kwargs = {"name": f"L{i}"}
+        if kind in ("eq", "both"):
+            m = draw(st.integers(1, 4))
+            A = rng.integers(-1, 2, size=(m, 4)).astype(float) @ pool  # rank ≤ 4, repeats
+            kwargs.update(A=A, b=rng.integers(-3, 4, size=m).astype(float))
+        if kind in ("ineq", "both"):
+            p = draw(st.integers(1, 4))
+            C = rng.integers(-1, 2, size=(p, 4)).astype(float) @ pool
+            lower = rng.integers(-3, 2, size=p).astype(float)
+            width = draw(st.sampled_from([0.0, 1e-10, 0.5, 2.0]))  # pinned, nearly, open
+            upper = lower + width * rng.integers(0, 2, size=p)
+            lower = np.where(rng.random(p) < 0.2, -np.inf, lower)
+            kwargs.update(C=C, lower=lower, upper=np.maximum(upper, lower))
+        if kind == "ineq" and not np.any(kwargs["C"]):
+            kwargs["C"] = np.ones((1, n))
+            kwargs.update(lower=np.array([1.0]), upper=np.array([np.inf]))
+        if "A" in kwargs and not kwargs["A"].any():
+            kwargs["A"] = np.eye(n)[:1]
+            kwargs["b"] = np.ones(1)
+        levels.append(hqp.Level(**kwargs))
+    return levels
+
+
+@given(levels=degenerate_hierarchies())
+def test_on_degenerate_hierarchies_the_kernel_returns_the_reference_x(levels):
+    _assert_equal(solve_cascade_compiled(levels), _reference(levels), levels)
+
+
+def test_an_infeasible_inequality_level_is_met_best_effort_as_in_the_reference():
+    # x₀ ≥ 1 and x₀ ≤ −1 on one level: the optimum splits the violation.
+    levels = [
+        hqp.Level(C=np.array([[1.0, 0.0], [1.0, 0.0]]), lower=[1.0, -np.inf], upper=[np.inf, -1.0]),
+        hqp.Level(A=np.eye(2), b=[3.0, 4.0]),
+    ]
+    kernel = solve_cascade_compiled(levels)
+    _assert_equal(kernel, _reference(levels))
+    np.testing.assert_allclose(kernel.x, [0.0, 4.0], atol=1e-12)
+    assert kernel.methods == ["qp", "svd"]
+
+
+# ---------------------------------------------------------------- robot-sized problems
+
+
+def _robot_like(n: int, seed: int, *, tasks: list[int], half_spaces: int) -> list[hqp.Level]:
+    """Joint box, obstacle-like half-spaces, tasks, posture (like a control tick)."""
+    rng = np.random.default_rng(seed)
+    levels = [
+        hqp.Level(C=np.eye(n), lower=-0.2, upper=0.2, name="limits"),
+        hqp.Level(C=rng.standard_normal((half_spaces, n)), lower=-0.05, name="obstacles"),
+    ]
+    for i, m in enumerate(tasks):
+        A = rng.standard_normal((m, n))
+        levels.append(hqp.Level(A=A, b=rng.standard_normal(m), name=f"task{i}"))
+    levels.append(hqp.Level(A=np.eye(n), b=0.1 * rng.standard_normal(n), name="posture"))
+    return levels
+
+
+@pytest.mark.parametrize(
+    ("n", "tasks", "half_spaces"),
+    [(7, [6], 3), (14, [6, 6], 4), (35, [6, 6, 12], 5), (100, [6, 12, 24], 5)],
+)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_on_robot_sized_problems_the_kernel_returns_the_reference_x(n, tasks, half_spaces, seed):
+    levels = _robot_like(n, seed, tasks=tasks, half_spaces=half_spaces)
+    kernel = solve_cascade_compiled(levels)
+    reference = _reference(levels)
+    _assert_equal(kernel, reference, levels)
+    assert kernel.methods == reference.methods
+
+
+def test_a_robot_sized_problem_with_damping_returns_the_reference_x():
+    levels = _robot_like(35, 7, tasks=[6, 6, 12], half_spaces=5)
+    _assert_equal(
+        solve_cascade_compiled(levels, damping=0.05), _reference(levels, 0.05), levels, damping=0.05
+    )
+
+
+def test_rank_deficient_tasks_of_a_large_problem_return_the_reference_x():
+    # A task that repeats rows of the one above, and one spanned by two above.
+    rng = np.random.default_rng(3)
+    n = 30
+    A1 = rng.standard_normal((6, n))
+    A2 = np.vstack([A1[:3], rng.standard_normal((3, n))])
+    A3 = rng.standard_normal((8, 2)) @ rng.standard_normal((2, n))
+    levels = [
+        hqp.Level(C=np.eye(n), lower=-0.3, upper=0.3),
+        hqp.Level(A=A1, b=rng.standard_normal(6)),
+        hqp.Level(A=A2, b=rng.standard_normal(6)),
+        hqp.Level(A=A3, b=rng.standard_normal(8)),
+        hqp.Level(A=np.eye(n), b=np.zeros(n)),
+    ]
+    _assert_equal(solve_cascade_compiled(levels), _reference(levels))
+
+
+# ---------------------------------------------------------------- warm start
+
+
+def test_warm_starts_along_a_slowly_moving_target_give_the_cold_start_x():
+    levels0 = _robot_like(14, 11, tasks=[6], half_spaces=4)
+    task = levels0[2]
+    kernel = _cascade.Kernel()
+    for t in np.linspace(0.0, 1.0, 25):
+        levels = list(levels0)
+        levels[2] = hqp.Level(A=task.A, b=task.b * np.cos(t) + 0.3 * np.sin(3 * t))
+        warm = kernel.solve(_arrays(levels), 0.0, True, None)
+        cold = _cascade.Kernel().solve(_arrays(levels), 0.0, False, None)
+        np.testing.assert_allclose(warm[0], cold[0], rtol=0, atol=1e-12)
+        assert warm[1] == cold[1]
+        _assert_same_x(solve_cascade_compiled(levels), _reference(levels))
+
+
+def test_a_warm_start_from_a_different_problem_of_the_same_shape_gives_the_cold_x():
+    a = _robot_like(35, 1, tasks=[6, 6], half_spaces=5)
+    b = _robot_like(35, 2, tasks=[6, 6], half_spaces=5)
+    kernel = _cascade.Kernel()
+    kernel.solve(_arrays(a), 0.0, True, None)  # active sets of a
+    warm_b = kernel.solve(_arrays(b), 0.0, True, None)
+    cold_b = _cascade.Kernel().solve(_arrays(b), 0.0, False, None)
+    np.testing.assert_allclose(warm_b[0], cold_b[0], rtol=0, atol=1e-12)
+
+
+# ---------------------------------------------------------------- failures and bad input
+
+
+def test_a_level_whose_qp_fails_is_skipped_and_reported_like_the_reference_does():
+    # With no iterations allowed every QP fails; only the task needs one here.
+    levels = [
+        hqp.Level(C=np.eye(3), lower=-0.2, upper=0.2, name="box"),
+        hqp.Level(A=np.array([[1.0, 1.0, 0.0]]), b=[2.0], name="task"),  # leaves the box
+        hqp.Level(A=np.eye(3), b=[0.05, 0.0, 0.1], name="posture"),  # stays inside
+    ]
+    x, methods, solvers, _, failed, minimum_norm, *_ = _cascade.Kernel().solve(
+        _arrays(levels), 0.0, False, None, 0
+    )
+    assert failed == [1]
+    assert methods == ["svd", "qp", "svd"]
+    assert solvers == [None, None, None]
+    assert minimum_norm
+    # A skipped level holds nothing: as if it were not in the hierarchy.
+    without = _reference([levels[0], levels[2]])
+    np.testing.assert_allclose(x, without.x, atol=1e-12)
+    np.testing.assert_allclose(x, [0.05, 0.0, 0.1], atol=1e-12)
+
+
+def test_a_level_whose_kernel_qp_fails_is_solved_by_the_reference_solver_and_named():
+    levels = [
+        hqp.Level(C=np.eye(3), lower=-0.2, upper=0.2, name="box"),
+        hqp.Level(A=np.array([[1.0, 1.0, 0.0]]), b=[2.0], name="task"),
+        hqp.Level(A=np.eye(3), b=[0.05, 0.0, 0.1], name="posture"),
+    ]
+    fallback = compiled._fallback(REFERENCE_SOLVER)
+    x, _, solvers, _, failed, *_ = _cascade.Kernel().solve(_arrays(levels), 0.0, False, fallback, 0)
+    assert failed == []
+    assert solvers == [None, REFERENCE_SOLVER, REFERENCE_SOLVER]  # the posture needs one too
+    np.testing.assert_allclose(x, _reference(levels).x, atol=1e-9)
+    np.testing.assert_allclose(x, [0.2, 0.2, 0.1], atol=1e-9)
+
+
+def test_a_failed_minimum_norm_step_keeps_x_and_says_so():
+    # x₁ + x₂ + x₃ ≥ 1 with x₁ ≤ 0.2: the level's QP lands on that row, and the
+    # projection onto the free directions (all three) breaks it: a final QP.
+    levels = [
+        hqp.Level(C=np.eye(3), lower=-1.0, upper=[0.2, 1.0, 1.0]),
+        hqp.Level(C=np.ones((1, 3)), lower=1.0),
+    ]
+    calls = []
+
+    def fails_last(*qp):  # kernel QPs fail (no iterations allowed); this one decides
+        calls.append(qp)
+        if len(calls) == expected_calls:
+            return None, None
+        return compiled._fallback(REFERENCE_SOLVER)(*qp)
+
+    expected_calls = 0
+    minimum_norm = _cascade.Kernel().solve(_arrays(levels), 0.0, False, fails_last, 0)[5]
+    assert minimum_norm and len(calls) == 2  # the level's QP, then the final one
+    calls.clear()
+    expected_calls = 2
+    x, methods, solvers, _, failed, minimum_norm, *_ = _cascade.Kernel().solve(
+        _arrays(levels), 0.0, False, fails_last, 0
+    )
+    assert (methods, solvers, failed, minimum_norm) == (["svd", "qp"], [None, "daqp"], [], False)
+    level_qp = calls[0]
+    y, _ = compiled._fallback(REFERENCE_SOLVER)(*level_qp)
+    np.testing.assert_allclose(x, y[:3], atol=1e-12)  # the level's optimum, kept as is
+    np.testing.assert_allclose(x.sum(), 1.0, atol=1e-9)
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_broken_fallback_is_reported_as_a_failed_level_not_raised():
+    def broken(*_):
+        raise RuntimeError("boom")
+
+    levels = [
+        hqp.Level(C=np.eye(2), lower=-0.2, upper=0.2),
+        hqp.Level(A=np.eye(2), b=[1.0, 1.0]),
+    ]
+    out = _cascade.Kernel().solve(_arrays(levels), 0.0, False, broken, 0)
+    assert out[4] == [1]
+    np.testing.assert_array_equal(out[0], [0.0, 0.0])
+
+
+def test_huge_entries_give_a_finite_answer_or_a_failed_level_not_a_crash():
+    levels = [
+        hqp.Level(C=np.eye(2), lower=-1.0, upper=1.0),
+        hqp.Level(A=np.array([[1e200, 1.0]]), b=[1e200]),
+        hqp.Level(A=np.eye(2), b=[0.5, 0.5]),
+    ]
+    result = solve_cascade_compiled(levels)
+    assert len(result.methods) == 3
+    assert result.failed or np.all(np.isfinite(result.x))
+
+
+@pytest.mark.parametrize(
+    ("levels", "message"),
+    [
+        ([], "no levels"),
+        ([(np.eye(2), np.ones(3), None, None, None)], "b has 3 entries"),
+        (
+            [(np.eye(2), np.ones(2), None, None, None), (np.eye(3), np.ones(3), None, None, None)],
+            "columns",
+        ),
+        ([(np.array([[np.nan, 1.0]]), np.ones(1), None, None, None)], "finite"),
+        ([(None, None, np.eye(2), np.ones(2), np.zeros(2))], "lower > upper"),
+        ([(None, None, np.eye(2), np.ones(2), None)], "lower and upper"),
+        ([(np.eye(2), None, None, None, None)], "go together"),
+        ([(None, None, None, None, None)], "needs"),
+        ([(np.ones(2), np.ones(2), None, None, None)], "2-D"),
+        ([(np.eye(2), np.ones(2), None)], "tuple"),
+    ],
+)
+def test_malformed_levels_raise_a_clear_value_error(levels, message):
+    with pytest.raises(ValueError, match=message):
+        _cascade.Kernel().solve(levels, 0.0)
+
+
+def test_malformed_arguments_raise_clear_python_errors():
+    kernel = _cascade.Kernel()
+    with pytest.raises(TypeError):
+        kernel.solve("levels", 0.0)
+    with pytest.raises(ValueError, match="damping"):
+        kernel.solve([(np.eye(2), np.ones(2), None, None, None)], -1.0)
+    with pytest.raises(hqp.InvalidHierarchyError):
+        solve_cascade_compiled([])
+    with pytest.raises(hqp.InvalidHierarchyError, match="widths"):
+        solve_cascade_compiled(
+            [hqp.Level(A=np.eye(2), b=np.ones(2)), hqp.Level(A=np.eye(3), b=np.ones(3))]
+        )
+    with pytest.raises(hqp.InvalidHierarchyError, match=r"not an hqp\.Level"):
+        solve_cascade_compiled([np.eye(2)])
+    one = [hqp.Level(A=np.eye(2), b=np.ones(2))]
+    with pytest.raises(hqp.InvalidOptionError, match="damping"):
+        solve_cascade_compiled(one, damping=float("nan"))
+    with pytest.raises(hqp.InvalidOptionError, match="2 entries for 1 levels"):
+        solve_cascade_compiled(one, damping=[0.1, 0.1])
+    with pytest.raises(hqp.InvalidOptionError, match="phi_dot"):
+        solve_cascade_compiled(one, phi_dot=np.ones(3))
+    with pytest.raises(ValueError, match="phi_dot"):
+        kernel.solve([(np.eye(2), np.ones(2), None, None, None)], 0.0, phi_dot=np.ones(3))
+    with pytest.raises(ValueError, match="damping has 2 entries"):
+        kernel.solve([(np.eye(2), np.ones(2), None, None, None)], [0.1, 0.2])
+
+
+def _map_arrays(levels, f):
+    return [tuple(None if a is None else f(a) for a in t) for t in _arrays(levels)]
+
+
+def test_arrays_in_fortran_order_strided_views_and_other_dtypes_give_the_same_x():
+    levels = _robot_like(7, 5, tasks=[6], half_spaces=3)
+    base = _cascade.Kernel().solve(_arrays(levels), 0.0, False, None)[0]
+    fortran = _map_arrays(levels, np.asfortranarray)
+    strided = _map_arrays(levels, lambda a: np.repeat(a, 2, axis=-1)[..., ::2])
+    for variant in (fortran, strided):
+        np.testing.assert_array_equal(_cascade.Kernel().solve(variant, 0.0, False, None)[0], base)
+    as_int = [(np.eye(2, dtype=int), np.array([1, 2]), None, None, None)]
+    np.testing.assert_allclose(_cascade.Kernel().solve(as_int, 0.0)[0], [1.0, 2.0])
+    single = _map_arrays(levels, lambda a: a.astype(np.float32))
+    x32 = _cascade.Kernel().solve(single, 0.0)[0]
+    np.testing.assert_allclose(x32, base, atol=1e-5)
+
+
+def test_solves_from_several_threads_at_once_give_the_same_x():
+    levels = _robot_like(35, 4, tasks=[6, 6], half_spaces=5)
+    expected = solve_cascade_compiled(levels).x
+    results = []
+
+    def worker():
+        for _ in range(20):
+            results.append(solve_cascade_compiled(levels).x)
+
+    threads = [threading.Thread(target=worker) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(results) == 80
+    for x in results:
+        np.testing.assert_allclose(x, expected, rtol=0, atol=1e-12)
