@@ -38,9 +38,7 @@ def main(duration: float = 5.0, dt: float = 0.01) -> dict[str, float]:
         hand,
         tasks.PostureTask(robot, robot.q0, gain=0.5),
     ])  # fmt: skip
-    # damping=0: the exact optimum, so the dampers hold. With the default (0.05) their rows,
-    # nearly singular here, are damped too and the sphere comes to 2.1 cm (docs/tasks.md §9).
-    ctrl = control.Controller(robot, stack, dt=dt, damping=0.0)
+    ctrl = control.Controller(robot, stack, dt=dt)
     velocity = np.array([0.2, 0.0, 0.0])
     q, closest = robot.q0, np.inf
     for _ in range(round(duration / dt)):

@@ -152,8 +152,63 @@ def solve_qp(
     for name in (solver, *(s for s in FALLBACK_SOLVERS if s != solver and s in installed)):
         x = _solve_with(P, q, G, h, A, b, name)
         if x is not None:
-            return x, name
+            return polish(P, q, G, h, A, b, x), name
     return None, None
+
+
+#: Inequality rows within this of their bound at a solver's answer are tried as active
+#: (a wrong guess is harmless: the polished point must keep every row).
+POLISH_ACTIVE_TOL = 1e-5
+#: A polished point is kept if it breaks no row by more than this.
+POLISH_FEASIBILITY_TOL = 1e-12
+
+
+def polish(
+    P: np.ndarray,
+    q: np.ndarray,
+    G: np.ndarray | None,
+    h: np.ndarray | None,
+    A: np.ndarray | None,
+    b: np.ndarray | None,
+    x: np.ndarray,
+) -> np.ndarray:
+    """Refine a solver's answer on its active set: the equality-constrained optimum, exactly.
+
+    Iterative solvers stop ~1e-6 short at a degenerate vertex (two rows active
+    where one would do, say), and that shortfall would be held by every level
+    below. With the rows active at ``x`` as equalities, the KKT system of
+    ``min ½ yᵀP y + qᵀy`` is solved by least squares (a minimum-norm answer
+    where it is singular); the result replaces ``x`` only if it keeps every
+    row and does not raise the objective.
+    """
+    rows, rhs = [], []
+    if G is not None:
+        active = G @ x >= h - POLISH_ACTIVE_TOL * (1.0 + np.abs(h))
+        if active.any():
+            rows.append(G[active])
+            rhs.append(h[active])
+    if A is not None:
+        rows.append(A)
+        rhs.append(b)
+    n = x.size
+    if rows:
+        E = np.vstack(rows)
+        e = np.concatenate(rhs)
+        m = E.shape[0]
+        K = np.block([[P, E.T], [E, np.zeros((m, m))]])
+        sol = np.linalg.lstsq(K, np.concatenate([-q, e]), rcond=None)[0]
+    else:
+        sol = np.linalg.lstsq(P, -q, rcond=None)[0]
+    y = sol[:n]
+    if not np.all(np.isfinite(y)):
+        return x
+    if G is not None and np.any(G @ y - h > POLISH_FEASIBILITY_TOL * (1.0 + np.abs(h))):
+        return x
+    if A is not None and np.any(np.abs(A @ y - b) > POLISH_FEASIBILITY_TOL * (1.0 + np.abs(b))):
+        return x
+    f_x = 0.5 * x @ P @ x + q @ x
+    f_y = 0.5 * y @ P @ y + q @ y
+    return y if f_y <= f_x + 1e-15 * (1.0 + abs(f_x)) else x
 
 
 def _solve_with(

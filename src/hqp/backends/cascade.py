@@ -29,8 +29,9 @@ lexicographic optima; it moves only inside the set they define.
 
 from __future__ import annotations
 
+import functools
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,51 +49,32 @@ FEASIBILITY_TOL = 1e-12
 PARALLEL_TOL = 1e-12
 #: Inequality rows with ``upper − lower`` at most this are held as equalities.
 PINNED_WIDTH = 1e-9
-#: ε of the variable damping of inequality levels: below this smallest singular
-#: value of the rows a level must act on (in their units per unit of x), the
-#: level is damped.
-SINGULAR_VALUE_SCALE = 0.05
+#: A level with inequality rows whose exact step is longer than this (in x's
+#: units: rad/s for a joint velocity, beyond any real robot's speed limits) is
+#: checked for an algorithmic singularity. Within it, limits are always exact.
+STEP_TRUST = 10.0
+#: ... and takes the damped step when the exact one is this many times longer.
+STEP_RATIO = 4.0
 #: ρ of the error-dependent damping (in the rows' rate units, m/s or rad/s):
 #: a level asking for ``||r||`` gets ``λ_k = λ ||r|| / sqrt(||r||² + ρ²)``.
 DAMPING_SCALE = 0.05
 
 
-def level_damping(
-    damping: float, level: Level, rhs: np.ndarray, x: np.ndarray, Z: np.ndarray
-) -> float:
-    """The damping ``λ_k`` of one level's step (see :func:`solve_cascade`).
+def level_damping(damping: float, level: Level, rhs: np.ndarray) -> float:
+    """The damping ``λ_k`` of an equality level's step (see :func:`solve_cascade`).
 
-    - An equality level gets ``λ ||r|| / sqrt(||r||² + ρ²)``, with ``r`` what
-      the level still asks for in the freedom left (``ρ`` =
-      :data:`DAMPING_SCALE`): the lecture's damped least squares where a
-      level asks for much (far from its target, or infeasible), vanishing as
-      the level converges, so a feasible level converges exactly instead of
-      stalling at a damped residual (Levenberg–Marquardt with error-dependent
-      damping, Sugihara 2011).
-    - A level with inequality rows (limits, collision dampers, a support
-      polygon) is damped only near a singularity of the rows it must act on
-      (those the current ``x`` violates), ``λ sqrt(1 − (σ_min/ε)²)`` for
-      ``σ_min < ε`` (:data:`SINGULAR_VALUE_SCALE`), and 0 otherwise (the
-      variable damping of Nakamura & Hanafusa): a well-posed limit is never
-      traded against the step size; one nearly spanned by the levels above
-      (an obstacle row below a tracking task at an algorithmic singularity)
-      does not answer with a huge step.
+    ``λ ||r|| / sqrt(||r||² + ρ²)``, with ``r`` what the level still asks for
+    in the freedom left (``ρ`` = :data:`DAMPING_SCALE`): the lecture's damped
+    least squares where a level asks for much (far from its target, or
+    infeasible), vanishing as the level converges, so a feasible level
+    converges exactly instead of stalling at a damped residual
+    (Levenberg–Marquardt with error-dependent damping, Sugihara 2011). Levels
+    with inequality rows are damped otherwise (:func:`solve_cascade`).
     """
-    if damping == 0.0:
+    if damping == 0.0 or level.C is not None or rhs.size == 0:
         return 0.0
-    if level.C is None:
-        if rhs.size == 0:
-            return 0.0
-        r = float(np.sqrt(rhs @ rhs))
-        return damping * r / float(np.sqrt(r * r + DAMPING_SCALE * DAMPING_SCALE))
-    violated = row_violation(level.C @ x, level.lower, level.upper) > FEASIBILITY_TOL
-    if not violated.any() or Z.shape[1] == 0:
-        return 0.0
-    s = np.linalg.svd(_project(level.C[violated], Z), compute_uv=False)
-    sigma = float(s[min(len(s), Z.shape[1]) - 1]) if s.size else 0.0
-    if sigma >= SINGULAR_VALUE_SCALE:
-        return 0.0
-    return damping * float(np.sqrt(1.0 - (sigma / SINGULAR_VALUE_SCALE) ** 2))
+    r = float(np.sqrt(rhs @ rhs))
+    return damping * r / float(np.sqrt(r * r + DAMPING_SCALE * DAMPING_SCALE))
 
 
 def _project(rows: np.ndarray, Z: np.ndarray) -> np.ndarray:
@@ -238,7 +220,11 @@ def solve_cascade(
             singularity, where a level's rows are almost spanned by the rows
             above, it gives up a little of that level instead of answering
             with a huge step, and the damping fades as the level converges.
-            Levels with inequality rows are never damped. Every level still
+            A level with inequality rows is solved exactly, unless the exact
+            step is longer than :data:`STEP_TRUST` and :data:`STEP_RATIO` times
+            the damped one (an algorithmic singularity): then the damped step
+            is taken (a limit the levels above leave room for is never traded
+            against the step size). Every level still
             holds what it reached, so priorities stay strict; λ = 0 (default)
             is the exact lexicographic optimum. A sequence gives one λ per level.
         phi_dot: ``φ̇`` (n,), the lecture's homogeneous term: among the
@@ -271,8 +257,7 @@ def solve_cascade(
         # (this level's with zero slack, and those held from above) it is the
         # QP's optimum too, since it minimises a lower bound of the objective.
         # In a control loop this is the common case (limits not active).
-        lam = level_damping(lams[k], level, rhs, x, Z)
-        result.damping.append(lam)
+        lam = level_damping(lams[k], level, rhs)
         z, N_M = damped_solve_and_nullspace(M, rhs, lam)
         if _keeps_inequalities(level, inherited, x + Z @ z):
             result.methods.append("svd")
@@ -280,14 +265,24 @@ def solve_cascade(
         else:
             result.methods.append("qp")
             z, used = _level_qp(level, x, Z, M, rhs, inherited, solver=solver, damping=lam)
+            if z is not None and level.C is not None and lams[k] > 0.0:
+                # A limit level is solved exactly unless that takes a step far
+                # longer than the damped one: an algorithmic singularity.
+                z, used, lam = _trusted_step(
+                    z, used, lams[k], functools.partial(
+                        _level_qp, level, x, Z, M, rhs, inherited, solver=solver
+                    ),
+                )  # fmt: skip
             result.solvers.append(used)
             if z is None:
                 # Keep the higher levels' solution and hold nothing for this
                 # level, so the levels below keep all the freedom they had.
+                result.damping.append(lam)
                 result.failed.append(k)
                 result.partial.append(x.copy())
                 result.times.append(time.perf_counter() - t0)
                 continue
+        result.damping.append(lam)
         x = x + Z @ z
         result.partial.append(x.copy())
 
@@ -318,6 +313,33 @@ def solve_cascade(
 
     result.x, result.minimum_norm = _minimum_norm(x, Z, inherited, solver=solver, phi_dot=phi_dot)
     return result
+
+
+def _trusted_step(
+    z: np.ndarray,
+    used: str | None,
+    damping: float,
+    solve: Callable[..., tuple[np.ndarray | None, str | None]],
+) -> tuple[np.ndarray, str | None, float]:
+    """The exact step of a limit level, or its damped step at an algorithmic singularity.
+
+    A limit the levels above leave room for is met exactly, never traded
+    against the step size. But one row nearly spanned by the levels above (an
+    obstacle row below a tracking task as the arm passes the ball), or several
+    nearly dependent rows with different bounds, make the exact step ~1/σ:
+    when it is longer than :data:`STEP_TRUST` and :data:`STEP_RATIO` times
+    the damped step (``damping``), the damped step is taken.
+
+    Returns:
+        ``(z, solver, λ)`` of the step kept.
+    """
+    norm = float(np.linalg.norm(z))
+    if norm <= STEP_TRUST:
+        return z, used, 0.0
+    z_damped, used_damped = solve(damping=damping)
+    if z_damped is None or norm <= STEP_RATIO * float(np.linalg.norm(z_damped)):
+        return z, used, 0.0
+    return z_damped, used_damped, damping
 
 
 def _keeps_inequalities(level: Level, inherited: _Inherited, x: np.ndarray) -> bool:

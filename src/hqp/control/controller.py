@@ -40,10 +40,10 @@ __all__ = ["DEFAULT_CONTROL_DAMPING", "ControlOptions", "Controller", "StepResul
 
 #: Damping λ of each backend when :attr:`ControlOptions.damping` is ``None``.
 #: For ``"hqp"`` it keeps the joint velocity bounded near algorithmic
-#: singularities (an obstacle row nearly spanned by the tracking rows): on the
-#: lecture's planar swap without a joint-limits level, the largest
-#: tick-to-tick ``||Δq̇||`` drops from 733 rad/s (λ = 0) to 2.6 rad/s
-#: (docs/tasks.md §7.3). Only equality levels are damped.
+#: singularities (an obstacle row nearly spanned by the tracking rows), where
+#: and as much as :func:`hqp.backends.cascade.level_damping` says: equality
+#: levels while they ask for much, limit levels only at an algorithmic
+#: singularity of their violated rows (figures in docs/tasks.md).
 DEFAULT_CONTROL_DAMPING: Mapping[str, float] = {
     "hqp": 0.05,
     "dls_extended": 0.1,

@@ -60,7 +60,7 @@ class PriorityGuard:
     """
 
     def __init__(
-        self, *, floor: float = 1e-3, share: float = 0.5, max_damping_factor: float = 64.0
+        self, *, floor: float = 2e-4, share: float = 0.5, max_damping_factor: float = 64.0
     ) -> None:
         self.floor = floor
         self.share = share
