@@ -11,7 +11,6 @@ import signal
 import sys
 import textwrap
 import threading
-from collections.abc import Sequence
 from typing import Any
 
 from hqp.solve import BACKENDS
@@ -25,6 +24,13 @@ SCENE_HELP = {
     "the master and both avoid each other",
     "humanoid": "Unitree G1 on a floating base: feet held, CoM kept over the support polygon "
     "while you drag a hand target",
+    "skiing": "the lecture's skiing robot: stability first, a periodic inclination second; "
+    "the lean saturates at the skis' margin",
+    "legged": "Solo12 on three feet, the fourth lifted: drag its lean over the stance triangle",
+    "torque": "torque level: the Panda under virtual forces or impedance control, an obstacle "
+    "by the elbow, forward dynamics",
+    "cspace": "the 2-link arm beside its configuration-space map: a planned path, or the "
+    "on-line controller alone stalling in front of the obstacle",
 }
 
 DEMO_DESCRIPTION = """\
@@ -34,16 +40,19 @@ browser (several tabs see the same robot). Stop with Ctrl-C.
 scenes:
 {scenes}
 
-In the page: a Scene dropdown switches scenes; the Solver folder picks the backend
-(every entry of hqp.BACKENDS), the obstacle formulation of the projector backends
-(stacked levels, exact, redefined space, approximate, task-priority transition) and
-the QP solver of backend 'hqp'; Priorities lists the stack's levels with up/down
-buttons and presets such as 'tracking over obstacle' / 'obstacle over tracking'
-(switches are blended by the controller); Parameters holds gains, safety and
-influence distances, alpha, lambda(d)'s d_m and n, damping, control rate and blend
-time; Readouts plots each task's error, the smallest distance, solve and tick time
-and the achieved loop rate. Drag the gizmos in the 3-D view to move targets and
-obstacles; the target turns orange when the robot cannot reach it.
+In the page: the Readouts (left) say for every task whether it is met or gave way
+(and to what), for every limit whether it holds, with the tolerances; the Solver
+folder picks the backend (every entry of hqp.BACKENDS), one of the lecture's
+obstacle formulas (stacked levels, exact, redefined space, approximate,
+task-priority transition; where the scene has a collision limit) and the QP
+solver of backend 'hqp'; Priorities has presets such as 'tracking over obstacle'
+and up/down buttons per level (switches are blended); "Compare: ghost robot"
+runs a second, translucent robot with another backend, formula, solver or order
+from the same targets and obstacles; Parameters holds gains, distances, alpha,
+lambda(d), damping, control rate and blend time. Drag the gizmos to move targets
+and obstacles. Keys: space pause, s step, r reset, shift+r reset all, ? help.
+The address bar keeps the state (?scene=humanoid&backend=hqp&order=...); the
+history downloads as CSV and the plots as PNG.
 
 The server listens on 127.0.0.1 (this machine only) unless you pass --host; use
 --host 0.0.0.0 to let other machines connect (anyone who can reach the port can
@@ -91,6 +100,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--animate", action="store_true", help="move the target on a circle from the start"
     )
     demo.add_argument(
+        "--stack", default=None, metavar="FILE",
+        help="start with a stack file (hqp.stacks, docs/stacks.md) as an extra scene",
+    )  # fmt: skip
+    demo.add_argument(
         "--full-rendering", action="store_true",
         help="draw with viser's environment map and shadows (nicer; needs a GPU in the "
         "browser, software WebGL draws it about 3x slower); also a checkbox in the page",
@@ -121,17 +134,26 @@ def run_demo(args: argparse.Namespace, *, stop: threading.Event | None = None) -
         return 2
     from hqp.demos import build_app
 
+    if args.stack is not None:
+        from hqp.stacks import StackFileError, load_stack
+
+        try:
+            load_stack(args.stack)  # fail before starting a server, naming file and key
+        except StackFileError as error:
+            print(f"hqp demo: {error}", file=sys.stderr)
+            return 2
     server = start_server(args.host, args.port)
     app = None
     try:
         app = build_app(
             args.scene, server, rate=args.rate, obstacles=args.obstacles,
             backend=args.backend, animate=args.animate or args.measure is not None,
-            light_rendering=not args.full_rendering,
+            light_rendering=not args.full_rendering, stack=args.stack,
         )  # fmt: skip
         url_host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(
-            f"hqp demo '{args.scene}' running at http://{url_host}:{server.get_port()}/", flush=True
+            f"hqp demo '{app.scene.name}' running at http://{url_host}:{server.get_port()}/",
+            flush=True,
         )
         if args.host not in ("127.0.0.1", "localhost", "::1"):
             print(f"  listening on {args.host}: other machines can connect", flush=True)

@@ -2,8 +2,11 @@
 
 Nothing here knows about robots or viser: a :class:`FixedRateLoop` calls a
 function at a fixed rate in its own thread, a :class:`CommandQueue` carries
-work from GUI callbacks (any thread) to the start of the next tick, and
-:class:`LoopStats` measures what the loop achieved.
+work from GUI callbacks (any thread) to the start of the next tick,
+:class:`LoopStats` measures what the loop achieved, and :class:`PeriodMeter`
+gives each tick the time that really passed since the previous one, which
+the controller integrates, so the robot moves in real time even when the
+loop falls behind its rate.
 """
 
 from __future__ import annotations
@@ -214,3 +217,43 @@ class FixedRateLoop:
         elif delay < -max(self._max_backlog, period):
             next_time = self._clock()
         return next_time
+
+
+class PeriodMeter:
+    """The time since the previous tick, for the controller to integrate (real-time motion).
+
+    A loop behind its rate (500 Hz asked, 80 Hz made) that integrated its
+    nominal period would move the robot six times slower than real time.
+    Integrating the measured period instead keeps the motion in real time;
+    it is clipped to ``[min_period, max_period]`` so that a stall (a
+    suspended process, a scene switch) does not become one huge step.
+
+    Args:
+        clock: Monotonic time in seconds.
+        max_period: Longest period integrated in one tick (s).
+        min_period: Shortest (s): catch-up ticks that run back to back still move.
+    """
+
+    def __init__(
+        self,
+        clock: Callable[[], float] = time.perf_counter,
+        *,
+        max_period: float = 0.05,
+        min_period: float = 1e-4,
+    ) -> None:
+        self._clock = clock
+        self.max_period = max_period
+        self.min_period = min_period
+        self._last: float | None = None
+
+    def reset(self) -> None:
+        """The next period is the nominal one (after a pause, a rate change, a switch)."""
+        self._last = None
+
+    def period(self, nominal: float) -> float:
+        """Seconds since the previous call, clipped; ``nominal`` on the first call."""
+        now = self._clock()
+        last, self._last = self._last, now
+        if last is None:
+            return nominal
+        return min(max(now - last, self.min_period), max(self.max_period, nominal))

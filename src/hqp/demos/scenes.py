@@ -2,342 +2,237 @@
 
 A scene is plain wiring of :mod:`hqp.robots` and :mod:`hqp.tasks`; it holds
 no kinematics or solver code. :func:`make_scene` builds a fresh one (new
-robot, tasks, stack and obstacles) every time, so switching scenes back and
-forth starts clean.
+tasks, stack and obstacles; the robot model is loaded once per process and
+cloned) every time, so switching scenes back and forth starts clean.
+
+The four scenes of the lecture's priority swap (``panda``, ``planar``,
+``dual_arm``, ``humanoid``) are the stack files shipped with
+:mod:`hqp.stacks` (``hqp.stacks.scene_files()``), read by
+:func:`scene_from_stack`, which also reads any other stack file
+(``hqp demo --stack FILE``). The lecture's other examples (``skiing``,
+``legged``, ``torque``, ``cspace``) are built in :mod:`hqp.demos.lecture`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from hqp import robots
 from hqp.errors import InvalidOptionError
 from hqp.robots import Robot, Sphere
 from hqp.tasks import (
-    FrameTask,
-    JointLimit,
+    CollisionLimit,
     ObstacleLimit,
     PostureTask,
     RelativeFrameTask,
-    SelfCollisionLimit,
-    Stack,
     SupportPolygonLimit,
-    Task,
 )
 
-Order = list[list[str]]
+from .scene import Entry, Scene, Slider, Target, interpolate_gap
 
-
-@dataclass
-class Target:
-    """A frame task whose target the user drags with a transform gizmo.
-
-    Attributes:
-        task: The :class:`~hqp.tasks.FrameTask` driven by the gizmo.
-        initial: The target at reset (``pin.SE3``).
-        rotations: Whether the gizmo offers rotation handles (pose tasks).
-        planar: Restrict the gizmo to the world x-y plane (the planar arm).
-        scale: Gizmo size (m).
-        label: Shown in the panel and the scene.
-    """
-
-    task: FrameTask
-    initial: pin.SE3
-    rotations: bool = True
-    planar: bool = False
-    scale: float = 0.2
-    label: str = "target"
-
-
-@dataclass
-class Scene:
-    """Everything the app needs to show and drive one robot.
-
-    Attributes:
-        name: Scene key (``"panda"``, ``"planar"``, ...).
-        title: Heading in the panel.
-        description: Markdown shown under the heading.
-        robot: The robot (owned by the control thread once the app runs).
-        stack: The tasks by priority.
-        q0: Configuration at reset.
-        targets: Gizmo-driven frame tasks; the first is the one the
-            out-of-reach warning watches.
-        tracking: Goal tasks whose gain the "tracking gain" slider sets.
-        posture: The posture task (its gain has a slider), if any.
-        obstacle_task: The obstacle task (add/remove buttons), if any.
-        collision_tasks: Obstacle and self-collision tasks: their closest
-            points are drawn, their distances have sliders.
-        obstacles: Initial obstacles (spheres, draggable).
-        spawn: Where "add obstacle" puts the next spheres (cycled).
-        obstacle_radius: Radius of added spheres (m).
-        planar: Obstacles and targets move in the x-y plane only.
-        presets: Label -> order (task names per level).
-        default_preset: The preset applied at start.
-        camera: ``(position, focus, up)`` for new browser tabs; the app turns the
-            view so ``focus`` shows left of the control panel.
-        support: The support-polygon task, drawn with the CoM (humanoid).
-        relative: The slave's relative task (dual arm), whose gap has a slider.
-        reach_tolerance: Error of ``targets[0].task`` above which a stalled
-            robot counts as not reaching its target.
-        options: Controller options the scene starts with.
-    """
-
-    name: str
-    title: str
-    description: str
-    robot: Robot
-    stack: Stack
-    q0: np.ndarray
-    targets: list[Target]
-    tracking: list[Task]
-    posture: Task | None = None
-    obstacle_task: ObstacleLimit | None = None
-    collision_tasks: list[Any] = field(default_factory=list)
-    obstacles: list[Sphere] = field(default_factory=list)
-    spawn: list[np.ndarray] = field(default_factory=list)
-    obstacle_radius: float = 0.06
-    planar: bool = False
-    presets: dict[str, Order] = field(default_factory=dict)
-    default_preset: str | None = None
-    camera: tuple[Sequence[float], Sequence[float], Sequence[float]] = (
-        (1.4, -1.4, 1.0),
-        (0.3, 0.0, 0.4),
-        (0.0, 0.0, 1.0),
-    )
-    support: SupportPolygonLimit | None = None
-    relative: RelativeFrameTask | None = None
-    relative_initial: pin.SE3 | None = None
-    reach_tolerance: float = 0.01
-    options: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def tasks(self) -> tuple[Task, ...]:
-        """Every task of the stack, in priority order."""
-        return self.stack.tasks
-
-    def new_obstacle(self, index: int) -> Sphere:
-        """A sphere for "add obstacle": the ``index``-th spawn point, cycled."""
-        p = self.spawn[index % len(self.spawn)] if self.spawn else np.zeros(3)
-        return Sphere(self.obstacle_radius, position=p, name=f"obstacle {index + 1}")
-
-
-def _pose(translation: Sequence[float], rotation: np.ndarray | None = None) -> pin.SE3:
-    return pin.SE3(np.eye(3) if rotation is None else rotation, np.asarray(translation, float))
-
-
-def _obstacle_presets() -> dict[str, list[list[str]]]:
-    """The lecture's swap for a stack joint limits / obstacles / tracking / posture."""
-    return {
-        "obstacle over tracking": [["joint limits"], ["obstacles"], ["tracking"], ["posture"]],
-        "tracking over obstacle": [["joint limits"], ["tracking"], ["obstacles"], ["posture"]],
-    }
-
-
-# ------------------------------------------------------------------------------- panda
-PANDA_SPAWN = [
-    (0.50, 0.30, 0.50),
-    (0.45, -0.30, 0.30),
-    (0.30, 0.25, 0.80),
-    (0.65, 0.00, 0.15),
-    (0.20, -0.35, 0.55),
-    (0.40, 0.05, 0.85),
-    (0.15, 0.40, 0.35),
+__all__ = [
+    "DEFAULT_SCENE",
+    "SCENES",
+    "Entry",
+    "Scene",
+    "Slider",
+    "Target",
+    "interpolate_gap",
+    "load_robot",
+    "make_scene",
+    "preload",
+    "scene_from_stack",
 ]
 
 
-def panda_scene(*, obstacles: int = 2) -> Scene:
-    """The Panda with its meshes, a pose target and draggable obstacle spheres."""
-    robot = robots.load("panda")
-    state = robot.state(robot.q0)
-    start = state.placement(robot.ee_frame)
-    target = _pose([0.45, 0.0, 0.40], start.rotation)
-    spheres = [
-        Sphere(0.07, position=PANDA_SPAWN[i % len(PANDA_SPAWN)], name=f"obstacle {i + 1}")
-        for i in range(obstacles)
+def load_robot(name: str, **options: Any) -> Robot:
+    """``hqp.robots.load(name, **options)`` once per process, handed out as a clone.
+
+    The same cache as the stack files' (:meth:`hqp.stacks.RobotSpec.load`):
+    the clone shares the models (and the visual model, parsed on first use)
+    and has its own kinematics workspace, so a scene switch does not reload a
+    URDF or re-fit the G1's meshes.
+    """
+    from hqp.stacks import RobotSpec
+
+    return RobotSpec(preset=name, options=options).load()
+
+
+#: The demo's framing of the shipped files: (position, focus, up). The files'
+#: cameras are viewer-neutral; the demo's readouts and control panel cover
+#: about 40 % of a 1280-px page, so it comes closer (the app then turns the
+#: view so the focus shows between the panels).
+CAMERAS: dict[str, tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]] = {
+    "panda": ((1.3, -0.9, 0.85), (0.35, 0.0, 0.38), (0.0, 0.0, 1.0)),
+    "planar": ((1.0, 0.4, 2.5), (1.0, 0.4, 0.0), (0.0, 1.0, 0.0)),
+    "dual_arm": ((0.95, -1.75, 1.15), (0.0, 0.0, 0.4), (0.0, 0.0, 1.0)),
+    "humanoid": ((1.55, -1.1, 1.1), (0.15, 0.0, 0.55), (0.0, 0.0, 1.0)),
+}
+
+
+def scene_from_stack(setup: Any, *, name: str | None = None, camera: Any = None) -> Scene:
+    """A demo scene from a loaded stack file (:func:`hqp.stacks.load_stack`).
+
+    The file's ``view`` section gives the title, description, camera,
+    gizmos, tracked tasks, spawn points and obstacle radius; its
+    ``view.extra`` the demo's own keys: ``tolerances`` and ``units`` (entry
+    name -> value) and ``ghost`` (the default comparison, e.g.
+    ``{order: tracking over obstacle}``). Moving targets and obstacles
+    (``motion`` in the file) move as the file says.
+
+    Args:
+        setup: The :class:`hqp.stacks.StackSetup`.
+        name: Scene key (default: the file's ``name``).
+        camera: ``(position, focus, up)`` instead of the file's camera.
+    """
+    view = setup.view
+    extra = dict(view.extra or {})
+    robot = setup.robot
+    stack = setup.stack
+    targets = [
+        Target(task, M, rotations=g.rotations, planar=g.planar, scale=g.scale, label=g.label)
+        for g, task, M in setup.gizmo_targets()
     ]
-    tracking = FrameTask(robot.ee_frame, target, mode="pose", gain=2.0, name="tracking")
-    avoid = ObstacleLimit(spheres, d_safe=0.05, d_influence=0.15, gain=0.5)
-    limits = JointLimit(robot)
-    posture = PostureTask(robot, robot.q0, gain=0.5)
-    presets = _obstacle_presets()
-    stack = Stack([[limits], [avoid], [tracking], [posture]])
-    return Scene(
-        name="panda",
-        title="Panda: tracking and obstacles",
-        description=(
-            "Drag the **target** gizmo at the hand and the orange **obstacles**. "
-            "Swap *obstacle over tracking* / *tracking over obstacle* and watch the "
-            "closest-point segments (red below the safety distance)."
-        ),
-        robot=robot,
-        stack=stack,
-        q0=robot.q0,
-        targets=[Target(tracking, target, rotations=True, scale=0.2)],
-        tracking=[tracking],
-        posture=posture,
-        obstacle_task=avoid,
-        collision_tasks=[avoid],
-        obstacles=spheres,
-        spawn=[np.array(p, float) for p in PANDA_SPAWN],
-        obstacle_radius=0.07,
-        presets=presets,
-        default_preset="obstacle over tracking",
-        camera=((1.45, -1.0, 0.95), (0.35, 0.0, 0.35), (0.0, 0.0, 1.0)),
-    )
-
-
-# ------------------------------------------------------------------------------ planar
-def planar_scene(*, n: int = 4) -> Scene:
-    """The lecture's 2-D case: a redundant planar arm, a target and one obstacle."""
-    robot = robots.load("planar", n=n)
-    reach = 0.5 * n  # link_length 0.5 m
-    target = _pose([0.78 * reach, 0.38 * reach, 0.0])
-    obstacle = Sphere(0.15, position=[0.68 * reach, 0.14 * reach, 0.0], name="obstacle 1")
-    tracking = FrameTask(
-        robot.ee_frame, target, mode="position", mask=[True, True, False], gain=2.0,
-        name="tracking",
-    )  # fmt: skip
-    avoid = ObstacleLimit([obstacle], d_safe=0.05, d_influence=0.3, gain=0.5)
-    limits = JointLimit(robot)
-    posture = PostureTask(robot, robot.q0, gain=0.5)
-    presets = _obstacle_presets()
-    stack = Stack([[limits], [avoid], [tracking], [posture]])
-    return Scene(
-        name="planar",
-        title=f"Planar {n}-link arm (lecture 4)",
-        description=(
-            "The lecture's 2-D case. Put the target beside the obstacle and swap the "
-            "priorities; pick backend **successive** and lower **α** for the soft blend "  # noqa: RUF001
-            "`q̇ = J⁺ẋ + (I − αJ⁺J)φ̇`."  # noqa: RUF001
-        ),
-        robot=robot,
-        stack=stack,
-        q0=robot.q0,
-        targets=[Target(tracking, target, rotations=False, planar=True, scale=0.35)],
-        tracking=[tracking],
-        posture=posture,
-        obstacle_task=avoid,
-        collision_tasks=[avoid],
-        obstacles=[obstacle],
-        spawn=[
-            np.array([0.35 * reach, 0.55 * reach, 0.0]),
-            np.array([0.9 * reach, 0.1 * reach, 0]),
-        ],
-        obstacle_radius=0.12,
-        planar=True,
-        presets=presets,
-        default_preset="obstacle over tracking",
-        camera=(
-            (0.4 * reach, -0.65 * reach, 1.3 * reach),
-            (0.4 * reach, 0.2 * reach, 0.0),
-            (0, 0, 1),
-        ),
-    )
-
-
-# ---------------------------------------------------------------------------- dual arm
-def dual_arm_scene(*, spacing: float = 1.0) -> Scene:
-    """Two Pandas: drag the master's (right) target, the slave (left) keeps its relative pose."""
-    robot = robots.load("dual_panda", spacing=spacing)
-    left, right = robot.hand_frames
-    state = robot.state(robot.q0)
-    master_start = state.placement(right)
-    relative = master_start.actInv(state.placement(left))  # slave in master frame at q0
-    master = FrameTask(right, master_start, mode="pose", gain=2.0, name="master")
-    slave = RelativeFrameTask(left, right, relative, mode="pose", gain=2.0, name="slave")
-    collision = SelfCollisionLimit(d_safe=0.05, d_influence=0.15, gain=0.5)
-    limits = JointLimit(robot)
-    posture = PostureTask(robot, robot.q0, gain=0.5)
-    presets = {
-        "collision over tracking": [
-            ["joint limits"], ["self collision"], ["master"], ["slave"], ["posture"],
-        ],
-        "tracking over collision": [
-            ["joint limits"], ["master"], ["slave"], ["self collision"], ["posture"],
-        ],
-    }  # fmt: skip
-    stack = Stack([[limits], [collision], [master], [slave], [posture]])
-    return Scene(
-        name="dual_arm",
-        title="Dual arm: master and slave",
-        description=(
-            "Drag the **master's** target (right arm). The left arm follows it at a "
-            "fixed relative pose (*slave*); shrink the **hand gap** and the arms must "
-            "avoid each other (*self collision*)."
-        ),
-        robot=robot,
-        stack=stack,
-        q0=robot.q0,
-        targets=[Target(master, master_start, rotations=True, scale=0.2, label="master target")],
-        tracking=[master, slave],
-        posture=posture,
-        collision_tasks=[collision],
-        presets=presets,
-        default_preset="collision over tracking",
-        camera=((2.0, -1.0, 1.25), (0.25, 0.0, 0.3), (0.0, 0.0, 1.0)),
-        relative=slave,
-        relative_initial=relative,
-    )
-
-
-# ---------------------------------------------------------------------------- humanoid
-def humanoid_scene() -> Scene:
-    """The floating-base G1: feet held, CoM kept over the support polygon, a hand dragged."""
-    robot = robots.load("humanoid")
-    state = robot.state(robot.q0)
-    feet = [
-        FrameTask(sole, state.placement(sole), mode="pose", gain=5.0, name=f"{side} foot")
-        for sole, side in zip(robot.foot_frames, ("left", "right"), strict=True)
-    ]
-    support = SupportPolygonLimit.from_state(state, margin=0.02)
-    hand = robot.hand_frames[1]  # right hand
-    start = state.position(hand)
-    target = _pose(start + np.array([0.15, 0.0, 0.05]))
-    tracking = FrameTask(hand, target, mode="position", gain=2.0, name="tracking")
-    limits = JointLimit(robot)
-    posture = PostureTask(robot, robot.q0, gain=1.0)
-    names = [f.name for f in feet]
-    presets = {
-        "balance over tracking": [["joint limits"], names, ["support"], ["tracking"], ["posture"]],
-        "tracking over balance": [["joint limits"], names, ["tracking"], ["support"], ["posture"]],
+    collision = list(setup.entries_of_type(CollisionLimit))
+    obstacle_limits = [e for e in collision if isinstance(e, ObstacleLimit)]
+    obstacle_task = obstacle_limits[0] if obstacle_limits else None
+    watched = obstacle_task.obstacles if obstacle_task is not None else ()
+    spheres = [o for o in watched if isinstance(o, Sphere)]
+    postures = setup.entries_of_type(PostureTask)
+    supports = setup.entries_of_type(SupportPolygonLimit)
+    relatives = setup.entries_of_type(RelativeFrameTask)
+    relative = relatives[0] if relatives else None
+    tolerances = {str(k): float(v) for k, v in dict(extra.get("tolerances", {})).items()}
+    if view.reach_tolerance is not None and targets:
+        tolerances.setdefault(targets[0].entry, float(view.reach_tolerance))
+    if camera is None and view.camera is not None:
+        camera = (view.camera.position, view.camera.focus, view.camera.up)
+    file_options = setup.controller.options
+    defaults = type(file_options)()
+    options = {
+        f.name: getattr(file_options, f.name)
+        for f in dataclasses.fields(file_options)
+        if getattr(file_options, f.name) != getattr(defaults, f.name)
     }
-    stack = Stack([[limits], feet, [support], [tracking], [posture]])
+
+    def on_tick(t: float, dt: float) -> None:
+        setup.apply_motions(t)
+
+    def on_reset() -> None:
+        for key, target in setup.targets.items():
+            setup.entries[key].set_target(target)
+        setup.apply_motions(0.0)
+
+    radius = view.obstacle_radius
+    if radius is None:
+        radius = spheres[0].bounding_radius if spheres else 0.06
     return Scene(
-        name="humanoid",
-        title="Humanoid: balance and reaching",
-        description=(
-            "Drag the **hand target** far forward or sideways. With *balance over "
-            "tracking* the CoM (sphere on the ground) stays inside the support polygon "
-            "and the hand stops short; with *tracking over balance* it reaches and the CoM "
-            "leaves the polygon (red)."
-        ),
+        name=name or setup.name,
+        title=view.title or setup.name,
+        description=view.description or setup.description or "",
         robot=robot,
         stack=stack,
-        q0=robot.q0,
-        targets=[Target(tracking, target, rotations=False, scale=0.2, label="hand target")],
-        tracking=[tracking],
-        posture=posture,
-        presets=presets,
-        default_preset="balance over tracking",
-        camera=((1.55, -1.15, 1.15), (0.1, 0.0, 0.55), (0.0, 0.0, 1.0)),
-        support=support,
+        q0=np.array(setup.q0),
+        targets=targets,
+        tracking=[setup.entries[n] for n in view.tracking],
+        posture=postures[0] if postures else None,
+        obstacle_task=obstacle_task,
+        collision_tasks=collision,
+        obstacles=spheres,
+        spawn=[np.array(p, float) for p in view.spawn],
+        obstacle_radius=float(radius),
+        planar=view.planar,
+        top_view=view.top_view,
+        presets={k: [list(level) for level in v] for k, v in setup.presets.items()},
+        default_preset=setup.default_preset,
+        **({"camera": camera} if camera is not None else {}),
+        support=supports[0] if supports else None,
+        relative=relative,
+        relative_initial=setup.targets.get(relative.name) if relative is not None else None,
+        tolerances=tolerances,
+        units={str(k): str(v) for k, v in dict(extra.get("units", {})).items()},
+        options=options,
+        on_tick=on_tick if setup.moving else None,
+        on_reset=on_reset,
+        ghost={str(k): str(v) for k, v in dict(extra.get("ghost", {})).items()},
     )
+
+
+def stack_scene(path: str | Path, *, name: str | None = None) -> Scene:
+    """A scene from a stack file on disk (``hqp demo --stack FILE``)."""
+    from hqp.stacks import load_stack
+
+    return scene_from_stack(load_stack(path), name=name)
+
+
+def _shipped(name: str) -> Callable[..., Scene]:
+    def build(**options: Any) -> Scene:
+        from hqp.stacks import load_stack, scene_file
+
+        scene = scene_from_stack(load_stack(scene_file(name)), name=name, camera=CAMERAS[name])
+        if name == "panda" and "obstacles" in options:
+            _set_obstacle_count(scene, int(options.pop("obstacles")))
+        if options:
+            raise InvalidOptionError(f"scene {name!r} takes no option(s) {sorted(options)}")
+        return scene
+
+    build.__name__ = f"{name}_scene"
+    build.__doc__ = f"The {name!r} stack file shipped with :mod:`hqp.stacks`, as a scene."
+    return build
+
+
+def _set_obstacle_count(scene: Scene, count: int) -> None:
+    """Trim or extend the scene's obstacle spheres to ``count`` (spawn points, cycled)."""
+    if count < 0:
+        raise InvalidOptionError(f"obstacles must be >= 0, got {count}")
+    spheres = list(scene.obstacles[:count])
+    while len(spheres) < count:
+        spheres.append(scene.new_obstacle(len(spheres)))
+    scene.obstacles = spheres
+    if scene.obstacle_task is not None:
+        scene.obstacle_task.set_obstacles(spheres)
+
+
+def _lecture(name: str) -> Callable[..., Scene]:
+    def build(**options: Any) -> Scene:
+        from . import lecture
+
+        return getattr(lecture, f"{name}_scene")(**options)
+
+    build.__name__ = f"{name}_scene"
+    build.__doc__ = f"The lecture's {name} scene (:mod:`hqp.demos.lecture`)."
+    return build
 
 
 SCENES: dict[str, Callable[..., Scene]] = {
-    "panda": panda_scene,
-    "planar": planar_scene,
-    "dual_arm": dual_arm_scene,
-    "humanoid": humanoid_scene,
+    "panda": _shipped("panda"),
+    "planar": _shipped("planar"),
+    "dual_arm": _shipped("dual_arm"),
+    "humanoid": _shipped("humanoid"),
+    "skiing": _lecture("skiing"),
+    "legged": _lecture("legged"),
+    "torque": _lecture("torque"),
+    "cspace": _lecture("cspace"),
 }
 """Scene name -> builder. ``"panda"`` is the default."""
 
 DEFAULT_SCENE = "panda"
+
+#: The robots each scene loads, for :func:`preload`.
+SCENE_ROBOTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "panda": ("panda", {}),
+    "planar": ("planar", {"n": 4}),
+    "dual_arm": ("dual_panda", {"spacing": 1.0}),
+    "humanoid": ("humanoid", {}),
+    "skiing": ("humanoid", {}),
+    "legged": ("solo12", {}),
+    "torque": ("panda", {}),
+    "cspace": ("planar", {"n": 2}),
+}
 
 
 def make_scene(name: str, **options: Any) -> Scene:
@@ -353,19 +248,17 @@ def make_scene(name: str, **options: Any) -> Scene:
     return builder(**options)
 
 
-def interpolate_gap(initial: pin.SE3, gap: float) -> pin.SE3:
-    """``initial`` with its translation rescaled to length ``gap`` (m), rotation kept."""
-    p = np.array(initial.translation)
-    norm = float(np.linalg.norm(p))
-    direction = p / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
-    return pin.SE3(initial.rotation, direction * gap)
+def preload(names: list[str] | None = None) -> None:
+    """Load every scene's robot, its visual model and its meshes (for a scene switch under 2 s).
 
+    Runs in a background thread at start-up; a scene switched to before it is
+    done loads what it needs itself.
+    """
+    from .view import mesh_asset
 
-__all__ = [
-    "DEFAULT_SCENE",
-    "SCENES",
-    "Scene",
-    "Target",
-    "interpolate_gap",
-    "make_scene",
-]
+    for scene in names or list(SCENES):
+        robot_name, options = SCENE_ROBOTS[scene]
+        robot = load_robot(robot_name, **options)
+        for obj in robot.visual_model.geometryObjects:
+            if obj.meshPath:
+                mesh_asset(obj.meshPath)

@@ -1,10 +1,17 @@
-"""Drawing a robot and its distances in a viser scene, cheaply enough for every tick.
+"""Drawing robots and distances in a viser scene, cheaply enough for every tick.
 
-:class:`RobotView` adds one scene node per visual geometry once (COLLADA
-meshes as GLB with their materials, other meshes as plain triangle meshes,
-capsules/spheres/boxes as primitives) and afterwards only sends the poses
-that changed. Mesh files are parsed once per process (:func:`mesh_asset`),
-so switching scenes back and forth does not reload them.
+:class:`RobotVisualizer` is Pinocchio's own
+:class:`pinocchio.visualize.ViserVisualizer` with three changes the demo
+needs: it draws the visual model only (no collision model, no axes for
+each of the model's frames: a G1 has 89 frames, which would be 89 more
+scene nodes to send and mount at every scene switch), it draws capsules
+(the planar arm's links; Pinocchio's raises on them) and parses each mesh
+file once per process (:func:`mesh_asset`), and :meth:`~RobotVisualizer.display`
+sends only the poses that changed, once per tick, instead of every pose.
+A colour override (``visual_color``) draws a translucent "ghost" copy.
+
+:class:`DistanceSegments` draws closest-point segments coloured by distance;
+:func:`distance_color` gives the colour.
 """
 
 from __future__ import annotations
@@ -19,59 +26,71 @@ import coal
 import numpy as np
 import pinocchio as pin
 import viser.transforms as vtf
+from pinocchio.visualize import ViserVisualizer
 
 from hqp.robots import DistancePair, Robot, RobotState
 
-# Colours (RGB 0-255).
-SAFE = np.array([40, 190, 90])
-WARN = np.array([250, 160, 20])
-DANGER = np.array([225, 30, 30])
-TARGET_OK = (40, 170, 240)
-TARGET_WARNING = (250, 120, 0)
-OBSTACLE = (240, 130, 40)
+__all__ = [
+    "DANGER",
+    "GHOST",
+    "OBSTACLE",
+    "SAFE",
+    "TARGET_OK",
+    "TARGET_WARNING",
+    "WARN",
+    "DistanceSegments",
+    "RobotVisualizer",
+    "distance_color",
+    "mesh_asset",
+    "wxyz",
+]
 
-_POSE_EPS = 1e-4  # m / quaternion units: smaller changes are not sent (invisible)
+# Colours (RGB 0-255). Obstacles are violet so that nothing else shares the
+# warning colours: amber for "gave way / not reached", red for "below d_safe".
+SAFE = np.array([40, 170, 90])
+WARN = np.array([245, 170, 20])
+DANGER = np.array([220, 30, 45])
+TARGET_OK = (40, 150, 240)
+TARGET_WARNING = (245, 150, 0)
+OBSTACLE = (125, 95, 215)
+GHOST = (0.60, 0.42, 0.95, 0.25)  # RGBA 0-1, Pinocchio's colour convention
+
+_POSE_EPS = 3e-4  # m / quaternion units: smaller changes are not sent (invisible)
 
 
 @dataclass(frozen=True)
-class _Glb:
-    data: bytes
+class MeshAsset:
+    """A mesh file parsed once: GLB bytes (COLLADA, with its materials) and triangles."""
 
-
-@dataclass(frozen=True)
-class _Triangles:
+    glb: bytes | None
     vertices: np.ndarray
     faces: np.ndarray
 
 
-_ASSETS: dict[str, _Glb | _Triangles] = {}
+_ASSETS: dict[str, MeshAsset] = {}
 _ASSETS_LOCK = threading.Lock()
 
 
-def mesh_asset(path: str) -> _Glb | _Triangles:
-    """The parsed mesh file, cached per process: GLB bytes for COLLADA, else triangles."""
+def mesh_asset(path: str) -> MeshAsset:
+    """The parsed mesh file, cached per process (COLLADA as GLB too, to keep its colours)."""
     with _ASSETS_LOCK:
         cached = _ASSETS.get(path)
     if cached is not None:
         return cached
     import trimesh  # slow import; pycollada is needed for .dae
 
+    glb = None
     if Path(path).suffix.lower() == ".dae":
         scene = trimesh.load_scene(path)
         with io.BytesIO() as buffer:
             scene.export(buffer, file_type="glb")
-            asset: _Glb | _Triangles = _Glb(buffer.getvalue())
+            glb = buffer.getvalue()
+        mesh = scene.to_mesh()
     else:
         mesh = trimesh.load_mesh(path, force="mesh")
-        asset = _Triangles(np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.int32))
+    asset = MeshAsset(glb, np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.int32))
     with _ASSETS_LOCK:
-        _ASSETS.setdefault(path, asset)
-    return asset
-
-
-def _rgb(color: Any) -> tuple[int, int, int]:
-    c = np.clip(np.asarray(color, float)[:3], 0.0, 1.0)
-    return tuple(round(255 * float(v)) for v in c)  # type: ignore[return-value]
+        return _ASSETS.setdefault(path, asset)
 
 
 def wxyz(rotation: np.ndarray) -> np.ndarray:
@@ -79,62 +98,113 @@ def wxyz(rotation: np.ndarray) -> np.ndarray:
     return np.asarray(vtf.SO3.from_matrix(np.asarray(rotation, dtype=float)).wxyz)
 
 
-class RobotView:
-    """One robot's visual geometry under ``root`` in a viser scene.
+def _rgb(color: Any) -> tuple[int, int, int]:
+    c = np.clip(np.asarray(color, float)[:3], 0.0, 1.0)
+    return tuple(round(255 * float(v)) for v in c)  # type: ignore[return-value]
+
+
+class RobotVisualizer(ViserVisualizer):
+    """Pinocchio's viser visualizer, drawing one robot's visual model every tick.
 
     Args:
-        server: The viser server (or any object with a ``scene`` API).
+        server: The ``viser.ViserServer``.
         robot: The robot whose ``visual_model`` is drawn.
-        root: Scene-tree prefix, e.g. ``"/hqp/robot"``.
+        root: Scene-tree prefix, e.g. ``"/hqp/panda/robot"``; the meshes go
+            under ``root + "/visual"`` as in Pinocchio's visualizer.
+        visual_color: RGBA (0-1) drawn instead of the meshes' own colours
+            (a translucent ghost), or ``None`` for the robot's colours.
     """
 
-    def __init__(self, server: Any, robot: Robot, root: str) -> None:
-        self.robot = robot
-        self.model = robot.model
-        self.visual_model = robot.visual_model
-        self.visual_data = pin.GeometryData(self.visual_model)
+    def __init__(self, server: Any, robot: Robot, root: str, *, visual_color: Any = None) -> None:
+        super().__init__(robot.model, None, robot.visual_model)
+        self.initViewer(viewer=server)
         self.handles: list[Any] = []
-        scene = server.scene
-        for i, obj in enumerate(self.visual_model.geometryObjects):
-            self.handles.append(self._add(scene, f"{root}/{i:02d}_{obj.name}", obj))
-        n = len(self.handles)
-        self._sent = np.full((n, 7), np.inf)
+        self.loadViewerModel(rootNodeName=root, visual_color=visual_color)
+        self._sent = np.full((len(self.handles), 7), np.inf)
 
-    @staticmethod
-    def _add(scene: Any, name: str, obj: pin.GeometryObject) -> Any:
+    def loadViewerModel(
+        self, rootNodeName: str = "pinocchio", visual_color: Any = None, **_: Any
+    ) -> None:
+        """Add one scene node per visual geometry (Pinocchio's layout, visual model only)."""
+        self.viewerRootNodeName = rootNodeName
+        self.visualRootNodeName = rootNodeName + "/visual"
+        self.visualRootFrame = self.viewer.scene.add_frame(self.visualRootNodeName, show_axes=False)
+        self._color = None if visual_color is None else tuple(float(c) for c in visual_color)
+        for i, visual in enumerate(self.visual_model.geometryObjects):
+            # The index keeps node names unique (URDFs may repeat geometry names).
+            name = f"{self.visualRootNodeName}/{i:02d}_{visual.name}"
+            self.handles.append(self._add(name, visual))
+
+    def _add(self, name: str, obj: pin.GeometryObject) -> Any:
+        scene = self.viewer.scene
         geom = obj.geometry
-        rgb = _rgb(obj.meshColor)
-        opacity_arg = None  # robot links are drawn opaque (the planar arm's URDF alpha is 0.45)
-        if isinstance(geom, coal.Capsule):
+        color = self._color
+        rgb = _rgb(obj.meshColor if color is None else color)
+        # Robot links are drawn opaque (the planar arm's URDF alpha is 0.45), ghosts not.
+        opacity = None if color is None else color[3]
+        if isinstance(geom, coal.Capsule):  # Pinocchio's visualizer has no capsule
             import trimesh
 
             mesh = trimesh.creation.capsule(height=2.0 * geom.halfLength, radius=geom.radius)
             return scene.add_mesh_simple(
-                name, mesh.vertices, mesh.faces, color=rgb, opacity=opacity_arg
+                name, mesh.vertices, mesh.faces, color=rgb, opacity=opacity
             )
         if isinstance(geom, coal.Sphere):
-            return scene.add_icosphere(name, radius=geom.radius, color=rgb, opacity=opacity_arg)
+            return scene.add_icosphere(name, radius=geom.radius, color=rgb, opacity=opacity)
         if isinstance(geom, coal.Box):
             return scene.add_box(
-                name, dimensions=tuple(2.0 * geom.halfSide), color=rgb, opacity=opacity_arg
+                name, dimensions=tuple(2.0 * geom.halfSide), color=rgb, opacity=opacity
             )
         if obj.meshPath:
             asset = mesh_asset(obj.meshPath)
             scale = tuple(float(s) for s in obj.meshScale)
-            if isinstance(asset, _Glb):
-                return scene.add_glb(name, asset.data, scale=scale)
+            if asset.glb is not None and color is None:
+                return scene.add_glb(name, asset.glb, scale=scale)
             return scene.add_mesh_simple(
-                name, asset.vertices, asset.faces, color=rgb, opacity=opacity_arg, scale=scale
+                name, asset.vertices, asset.faces, color=rgb, opacity=opacity, scale=scale
             )
-        raise ValueError(f"cannot draw geometry {obj.name!r} of type {type(geom).__name__}")
+        # Cylinders, convex hulls: Pinocchio's own loader.
+        self.loadViewerGeometryObject(
+            obj, self.visualRootNodeName, None if color is None else list(color)
+        )
+        return self.frames[f"{self.visualRootNodeName}/{obj.name}"]
 
-    def update(self, state: RobotState) -> int:
-        """Send the poses of the geometries that moved; returns how many were sent."""
-        pin.updateGeometryPlacements(self.model, state.data, self.visual_model, self.visual_data)
+    def display(self, q: Any = None) -> int:
+        """Run the kinematics of ``q`` (if given) and send the poses that moved.
+
+        Returns:
+            How many poses were sent.
+        """
+        if q is not None:
+            pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return self._send(self.data)
+
+    def display_state(self, state: RobotState) -> int:
+        """Send the poses that moved, from a state's kinematics (no second kinematics pass)."""
+        return self._send(state.data)
+
+    def displayCollisions(self, visibility: bool) -> None:
+        """No collision model is drawn (the closest-point segments show the distances)."""
+
+    def displayFrames(self, visibility: bool) -> None:
+        """No frame axes are drawn."""
+
+    def updatePlacements(self, geometry_type: Any = None) -> None:
+        """Send the visual poses that moved (Pinocchio's sends all of them)."""
+        self._send(self.data)
+
+    def remove(self) -> None:
+        """Remove the robot's scene nodes."""
+        self.visualRootFrame.remove()
+
+    def _send(self, data: pin.Data) -> int:
+        pin.updateGeometryPlacements(self.model, data, self.visual_model, self.visual_data)
+        placements = self.visual_data.oMg
         poses = np.empty_like(self._sent)
-        for i, M in enumerate(self.visual_data.oMg):
-            poses[i, :3] = M.translation
-            poses[i, 3:] = wxyz(M.rotation)
+        if len(placements):
+            poses[:, :3] = [M.translation for M in placements]
+            # One batched conversion (viser.transforms) for every rotation of the robot.
+            poses[:, 3:] = vtf.SO3.from_matrix(np.array([M.rotation for M in placements])).wxyz
         # q and -q are the same rotation: keep the sign closest to what was sent.
         sent = np.isfinite(self._sent[:, 0])
         previous = np.where(sent[:, None], self._sent, 0.0)
@@ -151,7 +221,7 @@ class RobotView:
 
 
 def distance_color(d: float, d_safe: float, d_influence: float) -> np.ndarray:
-    """Red at or below ``d_safe``, orange to green across the influence zone."""
+    """Red at or below ``d_safe``, amber to green across the influence zone."""
     if d <= d_safe:
         return DANGER
     s = min(1.0, (d - d_safe) / max(d_influence - d_safe, 1e-9))
@@ -159,23 +229,52 @@ def distance_color(d: float, d_safe: float, d_influence: float) -> np.ndarray:
 
 
 class DistanceSegments:
-    """Closest-point segments (robot point to obstacle/other-body point), coloured by distance."""
+    """Closest-point segments (robot point to obstacle/other-body point), coloured by distance.
 
-    def __init__(self, server: Any, name: str, thickness: float = 0.01) -> None:
-        self._handle = server.scene.add_line_segments(
+    Each segment's two ends get a small dot as well, so that a 5 cm segment
+    reads as a pair of points and a line, not as a few pixels.
+    """
+
+    def __init__(self, server: Any, name: str, thickness: float = 0.006) -> None:
+        scene = server.scene
+        self._handle = scene.add_line_segments(
             name,
             points=np.zeros((1, 2, 3), np.float32),
             colors=np.zeros((1, 2, 3), np.uint8),
             thickness=thickness,
             visible=False,
         )
+        self._dots = scene.add_point_cloud(
+            f"{name}_ends",
+            points=np.zeros((1, 3), np.float32),
+            colors=np.zeros((1, 3), np.uint8),
+            point_size=0.018,
+            point_shape="circle",
+            visible=False,
+        )
         self._last: np.ndarray | None = None
+
+    @property
+    def points(self) -> np.ndarray:
+        """The segments drawn, (n, 2, 3) (zero rows when hidden)."""
+        return self._last if self._last is not None else np.zeros((0, 2, 3))
+
+    @property
+    def colors(self) -> np.ndarray:
+        """Their colours, (n, 2, 3) uint8."""
+        return np.asarray(self._handle.colors) if self._last is not None else np.zeros((0, 2, 3))
+
+    @property
+    def visible(self) -> bool:
+        """Whether any segment is drawn."""
+        return bool(self._handle.visible)
 
     def update(self, pairs: list[tuple[DistancePair, float, float]]) -> None:
         """``pairs``: (pair, d_safe, d_influence) to draw; an empty list hides the node."""
         if not pairs:
             if self._handle.visible:
                 self._handle.visible = False
+                self._dots.visible = False
             self._last = None
             return
         points = np.array([[p.point, p.other_point] for p, _, _ in pairs], np.float32)
@@ -187,6 +286,9 @@ class DistanceSegments:
         )
         self._handle.points = points
         self._handle.colors = colors
+        self._dots.points = points.reshape(-1, 3)
+        self._dots.colors = colors.reshape(-1, 3)
         if not self._handle.visible:
             self._handle.visible = True
+            self._dots.visible = True
         self._last = points
