@@ -18,7 +18,7 @@ import hqp
 from hqp import cli
 from hqp.demos import cli as demo_cli
 
-SCENES = ("panda", "planar", "dual_arm", "humanoid")
+SCENES = ("panda", "planar", "dual_arm", "humanoid", "skiing", "legged", "torque", "cspace")
 
 
 def listening_addresses(port: int) -> set[str]:
@@ -52,7 +52,8 @@ def test_hqp_demo_help_explains_every_scene_option_and_the_loopback_default(caps
         cli.main(["demo", "--help"])
     assert exit_.value.code == 0
     out = capsys.readouterr().out
-    for word in (*SCENES, "--host", "--port", "--rate", "--backend", "--obstacles", "--measure"):
+    for word in (*SCENES, "--host", "--port", "--rate", "--backend", "--obstacles", "--measure",
+                 "--stack", "ghost", "space pause", "?scene=humanoid"):  # fmt: skip
         assert word in out, word
     for backend in hqp.BACKENDS:
         assert backend in out, backend
@@ -145,3 +146,14 @@ def test_hqp_demo_refuses_a_rate_of_0_hz_with_status_2_before_starting_a_server(
     monkeypatch.setattr(demo_cli, "start_server", lambda *a: pytest.fail("server started"))
     assert cli.main(["demo", "--rate", "0"]) == 2
     assert "--rate must be between 1 and 2000 Hz" in capsys.readouterr().err
+
+
+def test_hqp_demo_refuses_a_broken_stack_file_with_status_2_naming_file_and_key_first(
+    monkeypatch, capsys, tmp_path
+):
+    monkeypatch.setattr(demo_cli, "start_server", lambda *a: pytest.fail("server started"))
+    path = tmp_path / "bad.yaml"
+    path.write_text("hqp_stack: 1\nrobot: {preset: planar}\ntasks: {}\nstack: tip\n")
+    assert cli.main(["demo", "--stack", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hqp demo: ") and "bad.yaml: tasks: expected at least one task" in err

@@ -1,4 +1,5 @@
-"""The demo's loop machinery on a fake clock: schedule, backlog, errors, queue, statistics.
+"""The demo's machinery without a server: loop schedule, measured period, drag velocity,
+verdicts, axes and URL state.
 
 No real time is measured here: a fake clock advances by what each tick "costs" and by
 what the loop waits, so every due time is an exact number.
@@ -8,9 +9,16 @@ from __future__ import annotations
 
 import threading
 
+import numpy as np
 import pytest
 
 from hqp.demos import CommandQueue, FixedRateLoop, LoopStats
+from hqp.demos.browser import format_order, format_state, parse_order, parse_state
+from hqp.demos.loop import PeriodMeter
+from hqp.demos.motion import VelocityEstimator
+from hqp.demos.readouts import nice_ceiling, robust_range
+from hqp.demos.scene import Entry
+from hqp.demos.verdicts import Judge, denial, format_figure
 
 
 class FakeClock:
@@ -141,3 +149,111 @@ def test_loop_stats_give_the_rate_the_percentiles_and_the_late_ticks_of_what_was
     assert "100.0 Hz (target 100)" in snap.describe() and "late 1 of 200" in snap.describe()
     stats.reset()
     assert stats.snapshot().ticks == 0 and stats.snapshot().rate_hz == 0.0
+
+
+def test_the_period_meter_gives_the_time_since_the_last_tick_clipped_to_50_ms():
+    clock = FakeClock()
+    meter = PeriodMeter(clock)
+    assert meter.period(0.002) == 0.002  # first call: the nominal period
+    clock.now += 0.0125
+    assert meter.period(0.002) == pytest.approx(0.0125)  # behind: the real period
+    clock.now += 0.3  # a stall (a scene switch)
+    assert meter.period(0.002) == pytest.approx(0.05)  # not one 0.3 s step
+    clock.now += 0.0
+    assert meter.period(0.002) == pytest.approx(1e-4)  # back to back: still moves
+    meter.reset()
+    clock.now += 5.0
+    assert meter.period(0.01) == 0.01
+
+
+def test_a_drag_at_constant_speed_reads_that_speed_and_a_stopped_one_reads_exactly_zero():
+    estimator = VelocityEstimator(tau=0.08)
+    p = np.zeros(3)
+    estimator.reset(p)
+    for k in range(60):  # 0.6 s at 100 Hz; the browser moves it every other tick
+        if k % 2 == 1:
+            p = p + np.array([0.004, 0.0, 0.0])  # 0.2 m/s
+        v = estimator.update(p, 0.01)
+    assert v[0] == pytest.approx(0.2, rel=0.1) and v[1] == v[2] == 0.0  # the staircase ripples
+    for _ in range(80):  # dropped: 0.8 s of ten time constants
+        v = estimator.update(p, 0.01)
+    assert np.array_equal(v, np.zeros(3))
+    estimator.update(p + np.array([0.0, 5.0, 0.0]), 0.01)  # a 5 m jump is no velocity
+    assert np.linalg.norm(estimator.velocity) <= 3.0
+
+
+def test_a_task_denied_its_velocity_gave_way_and_one_the_robot_cannot_give_is_out_of_reach():
+    J = np.array([[1.0, 0.0], [0.0, 1.0]])
+    b = np.array([0.1, 0.0])
+    assert denial(J, b, np.array([0.1, 0.0])) == pytest.approx((0.0, 0.0), abs=0.01)  # got it
+    rho, alone = denial(J, b, np.zeros(2))  # got nothing, could have had it
+    assert rho == pytest.approx(1.0) and alone == pytest.approx(0.0, abs=0.01)
+    rho, alone = denial(np.array([[0.0, 0.0]]), np.array([0.1]), np.zeros(2))  # singular
+    assert rho == pytest.approx(1.0) and alone == pytest.approx(1.0)
+    entries = [
+        Entry("obstacles", "constraint", 1e-3, "m"),
+        Entry("tracking", "goal", 0.01, "m"),
+        Entry("posture", "regularization", 0.1, "rad"),
+    ]
+    order = [["obstacles"], ["tracking"], ["posture"]]
+    errors = {"obstacles": 0.0, "tracking": 0.04, "posture": 0.5}
+    judge = Judge(smoothing=3)
+    for _ in range(3):
+        judge.observe_rows({"tracking": (0.9, 0.0)})
+    verdicts = {
+        v.name: v
+        for v in judge.verdicts(1.0, entries, errors, active={"obstacles": True}, order=order)
+    }
+    assert verdicts["tracking"].state == "gave way" and verdicts["tracking"].to == ("obstacles",)
+    assert verdicts["obstacles"].state == "active" and verdicts["posture"].state == "best effort"
+    assert verdicts["tracking"].describe() == (
+        "tracking: gave way to obstacles, ‖e‖ 4.0 cm (met ≤ 1.0 cm)"
+    )
+    for _ in range(3):
+        judge.observe_rows({"tracking": (0.9, 0.9)})
+    assert judge.verdicts(1.0, entries, errors, order=order)[1].state == "out of reach"
+    for _ in range(3):
+        judge.observe_rows({"tracking": (0.01, 0.0)})
+    assert judge.verdicts(1.0, entries, errors, order=order)[1].state == "converging"
+    broken = judge.verdicts(1.0, entries, {**errors, "obstacles": 0.02}, order=order)[0]
+    assert broken.state == "broken" and broken.bad
+
+
+def test_without_rows_a_task_whose_error_stops_shrinking_for_half_a_second_gave_way():
+    entries = [Entry("tracking", "goal", 0.005, "m")]
+    judge = Judge(window=0.5)
+    for k in range(100):  # the error decays for 0.37 s, then sits at 8 mm
+        t = 0.01 * k
+        judge.observe(t, {"tracking": max(0.008, 0.05 * np.exp(-5 * t))})
+        state = judge.verdicts(t, entries, {"tracking": 0.01})[0].state
+        if t < 0.6:
+            assert state == "converging", t
+    assert state == "gave way"  # half a second at 8 mm, above the 5 mm tolerance
+    judge.target_moved("tracking", 1.0)  # a drag: the lag is not "gave way"
+    assert judge.verdicts(1.05, entries, {"tracking": 0.01})[0].state == "converging"
+
+
+def test_figures_read_in_mm_and_cm_and_the_axes_round_up_to_1_2_5():
+    assert format_figure(0.0361, "m") == "3.6 cm" and format_figure(0.001, "m") == "1.0 mm"
+    assert format_figure(5.5e-7, "m") == "0.001 mm" and format_figure(0.8, "rad") == "0.8 rad"
+    assert [nice_ceiling(x) for x in (0.7, 1.0, 1.3, 2.2, 6.0, 130.0)] == [
+        1.0, 1.0, 2.0, 5.0, 10.0, 200.0,
+    ]  # fmt: skip
+    # A 300 ms spike in 200 samples (20 s) of ~2 ms does not set the solve-time axis.
+    values = [2.0] * 199 + [300.0]
+    assert robust_range(values) == 5.0
+
+
+def test_the_url_state_round_trips_scene_backend_order_and_ghost():
+    state = {"scene": "humanoid", "backend": "successive", "formula": None,
+             "order": format_order([["joint limits"], ["left foot", "right foot"], ["tracking"]]),
+             "ghost": "order: tracking over balance"}  # fmt: skip
+    query = format_state(state)
+    assert query == (
+        "scene=humanoid&backend=successive&order=joint+limits%3Eleft+foot%7Cright+foot%3E"
+        "tracking&ghost=order%3A+tracking+over+balance"
+    )
+    parsed = parse_state("http://127.0.0.1:8080/?" + query + "&websocket=x")
+    assert parsed == {k: v for k, v in state.items() if v}
+    assert parse_order(parsed["order"]) == [["joint limits"], ["left foot", "right foot"],
+                                            ["tracking"]]  # fmt: skip
