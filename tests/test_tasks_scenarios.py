@@ -96,7 +96,12 @@ def test_panda_obstacle_over_tracking_keeps_the_safety_distance_at_every_tick():
 
 def test_panda_tracking_over_obstacle_tracks_and_runs_into_the_ball():
     d, err = _panda_swap("tracking_first")
-    assert err.max() < 2e-3
+    # First order exact; the rest is the second-order drift of the self-motion the
+    # obstacle level below asks for. That level is solved exactly now (a limit is not
+    # damped), and the priority guard lets a goal level drift up to its 1 mm floor
+    # before it scales the levels below (hqp.control.guard): 2.5 mm here (1.6 mm
+    # while limit levels were damped).
+    assert err.max() < 3e-3
     assert d.min() < 0.0
 
 

@@ -10,14 +10,18 @@ its target conflicts with: the CoM held at 1e-3 m, the joints flipping at the
 velocity limit every tick).
 
 :class:`PriorityGuard` is a trust region per level, read one tick late at no
-extra kinematics cost: each tick predicts every goal task's error for the
-next tick to first order, ``ê = e + dt (b − J v) − dt·gain·e``; the next tick
-compares it with the error it measures. A goal task whose error deviates from
-its prediction by more than ``max(tolerance, share · gain · dt · ||e||)``
-(the disturbance would eat more than ``share`` of the decrease it asked for)
-halves the trust ``β_j`` of its level; an undisturbed level's trust recovers
-(``β ← min(1, 1.5 β + 0.05)``). The velocity applied scales each level's own
-step by the trust of every goal level above it,
+extra kinematics cost. Each tick keeps, for every goal task, its Jacobian
+``J`` and the part ``r = v − x_j`` of the applied velocity that the levels
+below it asked for (``x_j`` the cascade's solution down to the task's level).
+The next tick estimates the second-order drift those lower levels caused,
+``½ dt ||(J(q⁺) − J(q)) r||`` (the change of the Jacobian along the motion,
+applied to the lower levels' share of it). When a goal task is above its
+``floor`` error (1 mm by default: below it a goal counts as met) and that drift
+exceeds ``share · gain · dt · ||e||`` (it would eat more than ``share`` of the
+decrease the task asked for), the trust ``β_j`` of its level halves; an
+undisturbed level's trust recovers (``β ← min(1, 1.5 β + 0.05)``). The
+velocity applied scales each level's own step by the trust of every goal
+level above it,
 
     v = Σ_k s_k Δ_k,    s_k = Π_{j<k} β_j,
 
@@ -37,6 +41,7 @@ rule, with the reversal as the sign of a failed step).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -54,13 +59,16 @@ class PriorityGuard:
     """The per-level trust of one controller (see the module docstring).
 
     Args:
-        tolerance: Disturbance always accepted (the task's units per tick).
+        floor: Error (a goal task's units, m or rad) below which the task
+            counts as met and lower levels move freely.
         share: Largest part of a goal task's commanded decrease a lower
             level may take from it, in (0, 1].
+        max_damping_factor: Largest multiple of a level's damping the
+            reversal rule may reach.
     """
 
     def __init__(
-        self, *, floor: float = 2e-4, share: float = 0.5, max_damping_factor: float = 64.0
+        self, *, floor: float = 1e-3, share: float = 0.5, max_damping_factor: float = 64.0
     ) -> None:
         self.floor = floor
         self.share = share
@@ -180,5 +188,7 @@ class PriorityGuard:
                     continue
                 xd = task.feedforward(state)
                 e = (obj.b - (0.0 if xd is None else xd)) / task.gain
-                allowed = self.share * task.gain * dt * max(float(np.linalg.norm(e)), self.floor)
+                norm = float(np.linalg.norm(e))
+                # Below the floor a goal counts as met, whatever moves below it.
+                allowed = math.inf if norm <= self.floor else self.share * task.gain * dt * norm
                 self._predicted[task.name] = (obj.A, lower, allowed)
