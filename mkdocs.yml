@@ -70,6 +70,7 @@ nav:
       - Robots: robots.md
       - Torque control: dynamics.md
       - Planning: planning.md
+      - "Gallery: the lecture's figures": gallery.md
       - Demo: demo.md
       - Benchmarks: benchmarks.md
   - API reference:
@@ -79,4 +80,6 @@ nav:
       - hqp.tasks: api/tasks.md
       - hqp.control: api/control.md
       - hqp.planning: api/planning.md
+      - hqp.stacks: api/stacks.md
+      - hqp.scenarios: api/scenarios.md
       - hqp.demos: api/demos.md
