@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from hqp._checks import as_vector, in_interval, non_negative, positive
+from hqp._threads import blas_threads
 from hqp.backends._equality import INEQUALITY_NOTE, solve_with_active_set
 from hqp.backends.augmented import augmented
 from hqp.backends.cascade import solve_cascade
@@ -183,32 +183,6 @@ def solve(
         active=active,
     )
     return Solution(x, results, backend, None, elapsed, tolerance, tuple(notes))
-
-
-#: From this many columns on, the numpy solvers run with one BLAS thread.
-SINGLE_THREAD_FROM = 16
-_THREADPOOLS: list[Any] = []
-
-
-@contextlib.contextmanager
-def blas_threads(n: int) -> Iterator[None]:
-    """One BLAS thread for the solve of an ``n``-column problem, then the caller's setting back.
-
-    Multithreaded BLAS makes mid-size SVDs many times slower on small
-    machines (a 100 × 100 SVD: 10 ms with two OpenBLAS threads, 4 ms with
-    one, on the 2-core machine of docs/benchmarks.md). The limit is scoped to
-    the solve (``threadpoolctl``), never the user's own numpy; small problems,
-    where threads do not start, skip the ~10 µs it costs.
-    """
-    if n < SINGLE_THREAD_FROM:
-        yield
-        return
-    if not _THREADPOOLS:
-        from threadpoolctl import ThreadpoolController
-
-        _THREADPOOLS.append(ThreadpoolController())
-    with _THREADPOOLS[0].limit(limits=1, user_api="blas"):
-        yield
 
 
 def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:

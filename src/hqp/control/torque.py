@@ -49,6 +49,7 @@ import numpy as np
 import pinocchio as pin
 
 from hqp._checks import as_vector, non_negative
+from hqp._threads import one_blas_thread
 from hqp.errors import InvalidOptionError, InvalidTargetError
 from hqp.formulas import (
     dynamic_nullspace_projector,
@@ -281,6 +282,10 @@ class TorqueController:
             InvalidOptionError: ``state`` belongs to another robot model.
             InvalidConfigurationError: ``v`` of the wrong size or not finite.
         """
+        with one_blas_thread():  # small dense solves: BLAS threads only add waits
+            return self._compute(state, v)
+
+    def _compute(self, state: RobotState, v: Any) -> TorqueResult:
         if not isinstance(state, RobotState) or state.model is not self.robot.model:
             raise InvalidOptionError("compute: state must be a RobotState of this robot")
         v = self._check_velocity(v)
