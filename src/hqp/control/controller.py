@@ -70,11 +70,15 @@ class ControlOptions:
             :data:`DEFAULT_CONTROL_DAMPING` (formula path:
             :data:`FORMULA_DAMPING`). 0 gives the exact (undamped) solution.
         priority_ratio: ``"priority_dls"`` weights ``p_i = ratio**i`` (level i).
-        alpha: Soft blend α of ``"successive"``.
+        alpha: Soft blend α of ``"successive"`` (kept, and unused, while another
+            backend is in force: a controller's options persist across
+            :meth:`Controller.configure` calls that switch backends).
         obstacle_formula: For projector backends, one of
             :data:`hqp.formulas.OBSTACLE_FORMULAS` to combine the primary task
             and the collision limits by the lecture's velocity strategies
-            instead of stacking them as levels; ``None`` to stack.
+            instead of stacking them as levels; ``None`` to stack. On this
+            path the formula is the method: the lower task levels follow by
+            the augmented recursion whichever projector backend is named.
         d_m: λ(d)'s ``d_m`` for ``"transition"`` (m).
         n: λ(d)'s exponent for ``"transition"``.
         priority_guard: Backend ``"hqp"`` in a :class:`Controller`: scale down
