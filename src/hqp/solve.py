@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Sequence
@@ -27,6 +28,8 @@ from hqp.level import Level
 from hqp.qp import DEFAULT_SOLVER, check_solver
 from hqp.solution import LevelResult, LevelStatus, Solution
 
+logger = logging.getLogger("hqp")
+
 #: Every backend :func:`solve` accepts. ``"hqp"`` is the strict QP cascade;
 #: the others are the lecture's projector methods, kept as references.
 BACKENDS: tuple[str, ...] = (
@@ -45,7 +48,7 @@ DEFAULT_TOLERANCE = 1e-6
 
 # Which keyword options each backend takes (others are refused, not ignored).
 _OPTIONS: dict[str, frozenset[str]] = {
-    "hqp": frozenset({"solver", "damping"}),
+    "hqp": frozenset({"solver", "damping", "kernel"}),
     "successive": frozenset({"alpha"}),
     "augmented": frozenset(),
     "extended": frozenset(),
@@ -63,6 +66,7 @@ def solve(
     priority_weights: Sequence[float] | None = None,
     alpha: float | None = None,
     phi_dot: ArrayLike | None = None,
+    kernel: str = "auto",
     tolerance: float = DEFAULT_TOLERANCE,
 ) -> Solution:
     """Solve a hierarchy of levels, highest priority first.
@@ -85,6 +89,13 @@ def solve(
             the DLS variants with the undamped pseudo-inverse); ``"hqp"``
             returns the lexicographic optimum nearest ``φ̇`` instead of the
             smallest. ``None`` (default): ``φ̇ = 0``.
+        kernel: How ``"hqp"`` runs its cascade: ``"compiled"`` (the C++ kernel,
+            :mod:`hqp.backends.compiled`, with its own active-set QP; a named
+            ``solver`` re-solves a QP it fails on), ``"python"`` (the numpy
+            reference, :mod:`hqp.backends.cascade`, each level QP through
+            qpsolvers with ``solver``) or ``"auto"`` (default: the compiled
+            kernel unless a ``solver`` is named, so that comparing QP solvers
+            compares them). Both give the same ``x`` (``tests/test_kernel.py``).
         tolerance: Residual/violation threshold for a level to count as satisfied.
 
     Returns:
@@ -108,6 +119,7 @@ def solve(
             "damping": damping,
             "priority_weights": priority_weights,
             "alpha": alpha,
+            "kernel": None if kernel == "auto" else kernel,
         }.items()
         if v is not None
     }
@@ -122,11 +134,21 @@ def solve(
 
     notes: list[str] = []
     if backend == "hqp":
-        qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
+        compiled = _use_kernel(kernel, solver)
         lam = 0.0 if damping is None else _level_dampings(damping, len(levels))
         t0 = time.perf_counter()
-        with blas_threads(levels[0].n):
-            cascade = solve_cascade(levels, solver=qp_solver, damping=lam, phi_dot=phi)
+        if compiled:
+            from hqp.backends.compiled import KERNEL_SOLVER, solve_cascade_compiled
+
+            qp_solver = KERNEL_SOLVER
+            fallback = check_solver(DEFAULT_FALLBACK if solver is None else solver)
+            cascade = solve_cascade_compiled(
+                levels, damping=lam, phi_dot=phi, fallback_solver=fallback
+            )
+        else:
+            qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
+            with blas_threads(levels[0].n):
+                cascade = solve_cascade(levels, solver=qp_solver, damping=lam, phi_dot=phi)
         elapsed = time.perf_counter() - t0
         if cascade.failed:
             notes.append(
@@ -146,6 +168,8 @@ def solve(
                 f"QP solver {qp_solver!r} failed on the final minimum-norm step: x is a "
                 "lexicographic optimum but not necessarily the smallest one"
             )
+        for note in notes:
+            logger.warning("hqp.solve: %s", note)
         results = _results(
             levels,
             cascade.x,
@@ -183,6 +207,46 @@ def solve(
         active=active,
     )
     return Solution(x, results, backend, None, elapsed, tolerance, tuple(notes))
+
+
+#: QP solver that re-solves a level the compiled kernel fails on.
+DEFAULT_FALLBACK = "daqp"
+#: The cascade kernels :func:`solve` accepts for backend ``"hqp"``.
+KERNELS: tuple[str, ...] = ("auto", "compiled", "python")
+
+
+def _use_kernel(kernel: object, solver: str | None) -> bool:
+    """Whether backend ``"hqp"`` runs the compiled kernel (see :func:`solve`)."""
+    if kernel not in KERNELS:
+        raise InvalidOptionError(f"unknown kernel {kernel!r}; choose one of {list(KERNELS)}")
+    if kernel == "python":
+        return False
+    available = compiled_kernel_available()
+    if kernel == "compiled" and not available:
+        raise InvalidOptionError(
+            "the compiled kernel (hqp._cascade) is not built in this installation; "
+            "reinstall hqp (pip install .) or use kernel='python'"
+        )
+    return available and (kernel == "compiled" or solver is None)
+
+
+def compiled_kernel_available() -> bool:
+    """Whether the compiled cascade kernel (``hqp._cascade``) can be imported."""
+    global _KERNEL_AVAILABLE
+    if _KERNEL_AVAILABLE is None:
+        try:
+            import hqp._cascade  # noqa: F401
+        except ImportError as error:
+            logger.warning(
+                "hqp: the compiled cascade kernel is unavailable (%s); using numpy", error
+            )
+            _KERNEL_AVAILABLE = False
+        else:
+            _KERNEL_AVAILABLE = True
+    return _KERNEL_AVAILABLE
+
+
+_KERNEL_AVAILABLE: bool | None = None
 
 
 def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:

@@ -29,7 +29,7 @@ from hqp.linalg import nullspace_projector, pinv
 from hqp.qp import check_solver
 from hqp.robots import Robot, RobotState
 from hqp.solution import Solution
-from hqp.solve import BACKENDS, solve
+from hqp.solve import BACKENDS, KERNELS, solve
 from hqp.tasks import Limit, Objective, Stack, Task, Tick
 from hqp.tasks.stack import Levels
 
@@ -81,6 +81,9 @@ class ControlOptions:
             the augmented recursion whichever projector backend is named.
         d_m: λ(d)'s ``d_m`` for ``"transition"`` (m).
         n: λ(d)'s exponent for ``"transition"``.
+        kernel: Backend ``"hqp"``'s cascade: ``"auto"`` (the compiled kernel
+            unless a ``solver`` is named), ``"compiled"`` or ``"python"`` (the
+            numpy reference); see :func:`hqp.solve`.
         priority_guard: Backend ``"hqp"`` in a :class:`Controller`: scale down
             the steps of the levels below a goal level whose error the
             previous tick's step disturbed at second order (strict priority
@@ -96,6 +99,7 @@ class ControlOptions:
     obstacle_formula: str | None = None
     d_m: float = 0.1
     n: float = 2.0
+    kernel: str = "auto"
     priority_guard: bool = True
 
     def validated(self) -> ControlOptions:
@@ -119,6 +123,10 @@ class ControlOptions:
                     "obstacle_formula applies to the projector backends; backend 'hqp' "
                     "treats collision limits as inequality levels"
                 )
+        if self.kernel not in KERNELS:
+            raise InvalidOptionError(
+                f"unknown kernel {self.kernel!r}; choose one of {list(KERNELS)}"
+            )
         if self.damping is not None:
             non_negative(self.damping, "damping")
         if self.alpha is not None:
@@ -180,8 +188,10 @@ def _velocity(
     projector = options.backend != "hqp"
     levels = build_levels(order, tick, projector=projector, objectives=objectives)
     kwargs: dict[str, Any] = {}
-    if options.backend == "hqp" and options.solver is not None:
-        kwargs["solver"] = options.solver
+    if options.backend == "hqp":
+        if options.solver is not None:
+            kwargs["solver"] = options.solver
+        kwargs["kernel"] = options.kernel
     lam = options.effective_damping
     if lam is not None:
         if damping_factors and options.backend == "hqp":
