@@ -13,7 +13,6 @@ import time
 import numpy as np
 import pytest
 from viser_harness import (
-    BENIGN_CONSOLE_ERRORS,
     EventLog,
     assert_no_page_errors,
     closest_point_parameter,
@@ -39,7 +38,7 @@ Z = np.array([0.0, 0.0, 1.0])
 @pytest.fixture()
 def app(viser_server):
     """The panda demo, control loop running at 100 Hz; stopped before the server."""
-    demo = build_app("panda", viser_server)
+    demo = build_app("panda", viser_server, preload_scenes=False)
     try:
         yield demo
     finally:
@@ -269,8 +268,5 @@ def test_clicking_a_preset_a_backend_and_a_scene_in_the_page_changes_them_on_the
     assert page.evaluate("() => window.__viserMutable.nodeRefFromName['/hqp/panda'] == null")
     assert app.running and not app.errors
     # Readout updates already in the browser's queue when the old panel is removed are
-    # dropped by the client with this message; the server stops sending them first
-    # (see test_the_scene_dropdown_replaces_robot_panel_and_scene_nodes).
-    assert_no_page_errors(
-        page, allowed=(*BENIGN_CONSOLE_ERRORS, "Tried to update non-existent component")
-    )
+    # dropped by the client ("Tried to update non-existent component": benign).
+    assert_no_page_errors(page)

@@ -570,6 +570,9 @@ BENIGN_CONSOLE_ERRORS: tuple[str, ...] = (
     # Chrome intervention: viser's drag layer calls preventDefault() in a passive
     # listener during scene-node drags (on_drag).
     "Unable to preventDefault inside passive event listener invocation.",
+    # The client logs this when an update reaches a component the server has just
+    # removed (a scene switch, a plot rebuilt for a new axis range) and drops it.
+    "Tried to update non-existent component",
 )
 
 
