@@ -672,7 +672,7 @@ def test_errors_are_plotted_over_their_tolerance_on_a_log_axis_and_the_solve_axi
     assert tracking[-1] == pytest.approx(app.history.samples[-1].errors["tracking"] / tol)
     assert np.asarray(errors.data[labels.index("joint limits")]).min() == ERROR_FLOOR
     assert np.all(np.asarray(errors.data[labels.index("tolerance")]) == 1.0)
-    assert plots["distance"].scales["y"]["range"] == (0.0, round(1.25 * 0.3, 3))
+    assert plots["distance"].scales["y"]["range"] == (-0.05, round(1.25 * 0.3, 3))
     assert plots["rate"].scales["y"]["range"] == (0.0, 120.0)
     solve = [s.solve_ms for s in app.history.samples] + [s.tick_ms for s in app.history.samples]
     top = plots["solve"].scales["y"]["range"][1]

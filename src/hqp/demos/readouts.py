@@ -5,8 +5,9 @@
 * Task errors are plotted **divided by their tolerance, on a log axis**
   (10⁻³ … 10³) with a line at 1: below it met, above it not; a 2.2 rad
   posture error no longer flattens a 0.15 m tracking error.
-* The distance axis is fixed, 0 to a little beyond ``d_influence`` (pairs
-  farther away are not computed), with ``d_safe`` and ``d_influence`` lines;
+* The distance axis is fixed, −5 cm (a penetration) to a little beyond
+  ``d_influence`` (pairs farther away are not computed), with ``d_safe`` and
+  ``d_influence`` lines;
   the loop-rate axis is 0 to 1.2 × the target rate; the solve/tick-time
   axis is the p99 of the history rounded up to 1-2-5, so a 300 ms spike
   cannot squash the usual 2 ms.
@@ -43,6 +44,8 @@ __all__ = [
 
 #: Smallest error / tolerance plotted (log axis floor).
 ERROR_FLOOR = 1e-3
+#: Lower end of the distance axis (m): a penetration shows below 0.
+DISTANCE_FLOOR = -0.05
 ERROR_CEILING = 1e3
 PLOT_COLORS = (
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
@@ -326,7 +329,7 @@ class Plots:
         self._ghost = ghost
         self._ranges = {
             "rate": (0.0, round(1.2 * rate, 1)),
-            "distance": self._distance_range(0.0),
+            "distance": self._distance_range(),
             "solve": (0.0, 5.0),
         }
         for key in ("errors", "rate", "distance", "solve"):
@@ -339,10 +342,10 @@ class Plots:
         self.handles.clear()
         self._mark = ()
 
-    def _distance_range(self, lowest: float) -> tuple[float, float]:
+    def _distance_range(self) -> tuple[float, float]:
         limits = self.scene.collision_tasks
         d_inf = max(c.d_influence for c in limits) if limits else 0.2
-        return (math.floor(min(0.0, lowest) * 50) / 50, round(1.25 * d_inf, 3))
+        return (DISTANCE_FLOOR, round(1.25 * d_inf, 3))
 
     def _add(self, key: str) -> None:
         import viser.uplot as uplot
@@ -435,12 +438,16 @@ class Plots:
             t, *d = data["distance"]
             c = scene.collision_tasks[0]
             cap = 1.25 * c.d_influence
-            d = [np.clip(np.where(np.isfinite(v), v, cap), -0.05, cap) for v in d]
-            self._set_range("distance", self._distance_range(float(min(v.min() for v in d))))
+            d = [np.clip(np.where(np.isfinite(v), v, cap), DISTANCE_FLOOR, cap) for v in d]
+            self._set_range("distance", self._distance_range())
             self.handles["distance"].data = (
                 t, *d, np.full_like(t, c.d_safe), np.full_like(t, c.d_influence),
             )  # fmt: skip
         values = [s.solve_ms for s in samples] + [s.tick_ms for s in samples]
         values += [s.ghost_solve_ms for s in samples]
-        self._set_range("solve", (0.0, robust_range(values)))
+        top, now = robust_range(values), self._ranges["solve"][1]
+        # Rebuilt (see the class docstring) only when the p99 leaves [top/5, top]: a
+        # 1-2-5 step either way is not worth a new plot.
+        if top > now or top < now / 5.0:
+            self._set_range("solve", (0.0, top))
         self.handles["solve"].data = data["solve"]
