@@ -29,7 +29,8 @@ find_package(Eigen3 3.3 CONFIG REQUIRED HINTS ${HQP_CMEEL_PREFIXES})
 message(STATUS "hqp: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
 
 # The solver itself: optimised for speed (nanobind's default for modules is -Os).
-add_library(hqp_cascade_core STATIC src/cpp/cascade.cpp src/cpp/factor.cpp src/cpp/active_set.cpp)
+add_library(hqp_cascade_core STATIC src/cpp/cascade.cpp src/cpp/factor.cpp src/cpp/active_set.cpp
+  src/cpp/small_qr.cpp)
 target_include_directories(hqp_cascade_core PUBLIC src/cpp)
 target_link_libraries(hqp_cascade_core PUBLIC Eigen3::Eigen)
 set_target_properties(hqp_cascade_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -37,7 +38,12 @@ target_compile_options(hqp_cascade_core PRIVATE $<$<CONFIG:Release>:-O3> -Wall -
 # Single-threaded Eigen, and no eigen_assert (which would abort the process).
 target_compile_definitions(hqp_cascade_core PUBLIC EIGEN_DONT_PARALLELIZE EIGEN_NO_DEBUG)
 
-nanobind_add_module(_cascade NOMINSIZE src/cpp/bindings.cpp)
+# -DHQP_KEEP_SYMBOLS=ON keeps the symbols, for profilers.
+option(HQP_KEEP_SYMBOLS "Do not strip the extension" OFF)
+if(HQP_KEEP_SYMBOLS)
+  set(HQP_STRIP NOSTRIP)
+endif()
+nanobind_add_module(_cascade NOMINSIZE ${HQP_STRIP} src/cpp/bindings.cpp)
 target_link_libraries(_cascade PRIVATE hqp_cascade_core)
 target_compile_options(_cascade PRIVATE $<$<CONFIG:Release>:-O3>)
 

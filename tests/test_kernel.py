@@ -14,7 +14,7 @@ import threading
 import numpy as np
 import pytest
 from _hierarchies import random_equality_hierarchy
-from hypothesis import assume, given
+from hypothesis import given
 from hypothesis import strategies as st
 
 import hqp
@@ -41,16 +41,16 @@ def _assert_same_x(kernel, reference):
     np.testing.assert_allclose(kernel.x, reference.x, rtol=0, atol=TOL * scale)
 
 
-def _assert_equal(kernel, reference, levels=None, **options):
+def _assert_equal(kernel, reference, levels=None, *, records=True, tol=TOL, **options):
     """x (and the per-level records) of the kernel are the reference's.
 
     DAQP's proximal loop now and then stops ~1e-8 short of a level's optimum
     (its own tolerance); then the reference cascade run with quadprog decides.
     """
     scale = 1.0 + np.linalg.norm(reference.x)
-    if levels is not None and np.max(np.abs(kernel.x - reference.x)) > TOL * scale:
+    if levels is not None and np.max(np.abs(kernel.x - reference.x)) > tol * scale:
         reference = _reference(levels, solver="quadprog", **options)
-    _assert_same_x(kernel, reference)
+    np.testing.assert_allclose(kernel.x, reference.x, rtol=0, atol=tol * scale)
     # The reference's solvers fail now and then on a level pinned at a vertex
     # (x does not move there, so x still agrees); the kernel must not fail more.
     assert set(kernel.failed) <= set(reference.failed)
@@ -58,7 +58,8 @@ def _assert_equal(kernel, reference, levels=None, **options):
     assert len(kernel.methods) == len(kernel.solvers) == len(kernel.times) == len(kernel.partial)
     for method, solver in zip(kernel.methods, kernel.solvers, strict=True):
         assert solver == (KERNEL_SOLVER if method == "qp" else None)
-    np.testing.assert_allclose(kernel.damping, reference.damping, rtol=1e-9, atol=1e-12)
+    if records:  # λ_k depends on the point reached above: where that is unique
+        np.testing.assert_allclose(kernel.damping, reference.damping, rtol=1e-9, atol=1e-12)
 
 
 def _arrays(levels):
@@ -97,21 +98,25 @@ def test_with_damping_on_equality_hierarchies_the_kernel_returns_the_reference_x
 
 
 @given(levels=hierarchies(), damping=st.sampled_from([1e-3, 0.1, 1.0]))
-def test_with_damping_the_kernel_returns_the_reference_x_where_that_is_well_defined(
-    levels, damping
-):
-    # A damped level's step is taken from the point the levels above reached;
-    # after a QP with several optima (a semidefinite level) that point depends
-    # on the QP solver, and so does the damped answer: the reference's own
-    # solvers then disagree. Where they agree the kernel must agree too.
+def test_with_damping_below_the_limits_the_kernel_returns_the_reference_x(levels, damping):
+    # Equality levels first, inequality levels after: every damped step starts
+    # from a unique point, so the damped answer is unique too.
+    levels = sorted(levels, key=lambda lv: lv.C is not None)
+    kernel = solve_cascade_compiled(levels, damping=damping)
+    _assert_equal(kernel, _reference(levels, damping), levels, damping=damping)
+
+
+@given(levels=hierarchies(), damping=st.sampled_from([1e-3, 0.1, 1.0]))
+def test_with_damping_anywhere_the_kernel_is_near_the_reference_x(levels, damping):
+    # A damped step starts from the point the levels above reached. Below a
+    # level with several optima (a semidefinite QP: an inequality level with
+    # freedom to spare) the reference picks one by a least-squares polish and
+    # the kernel by its proximal loop, and the damped answers differ: by up to
+    # ~2e-6 (relative) on 6000 random draws of these hierarchies, and ~3e-5 in
+    # the worst case hypothesis has found.
+    kernel = solve_cascade_compiled(levels, damping=damping)
     reference = _reference(levels, damping)
-    scale = 1.0 + np.linalg.norm(reference.x)
-    for solver in ("quadprog", "proxqp"):
-        other = solve_cascade(tuple(levels), solver=solver, damping=damping)
-        assume(np.max(np.abs(other.x - reference.x)) <= 1e-11 * scale)
-    _assert_equal(
-        solve_cascade_compiled(levels, damping=damping), reference, levels, damping=damping
-    )
+    _assert_equal(kernel, reference, levels, records=False, tol=1e-4, damping=damping)
 
 
 def test_one_damping_per_level_is_applied_to_its_level():

@@ -53,6 +53,57 @@ inline void rotate_columns(Eigen::MatrixXd& M, Eigen::Index i, Eigen::Index j, d
 
 }  // namespace
 
+void ConstraintRows::reset(Eigen::Index count, Eigen::Index r, Eigen::Index nv,
+                           const Eigen::MatrixXd* T) {
+  T_ = T;
+  r_ = r;
+  nv_ = nv;
+  G.setZero(count, r);
+  c.resize(count);
+  slack.assign(static_cast<size_t>(count), -1);
+  sign.assign(static_cast<size_t>(count), 1.0);
+  formed_.resize(count, nv);
+  is_formed_.assign(static_cast<size_t>(count), 0);
+}
+
+void ConstraintRows::finish() {
+  norms_.resize(G.rows());
+  for (Eigen::Index i = 0; i < G.rows(); ++i) {
+    const double extra = slack[static_cast<size_t>(i)] >= 0 ? 1.0 : 0.0;
+    norms_[i] = std::sqrt(G.row(i).squaredNorm() + extra);
+  }
+}
+
+Eigen::Map<const Eigen::VectorXd> ConstraintRows::row(Eigen::Index i) {
+  double* out = formed_.row(i).data();
+  if (!is_formed_[static_cast<size_t>(i)]) {
+    Eigen::Map<Eigen::VectorXd> n(out, nv_);
+    if (T_ != nullptr) {
+      n.head(r_).noalias() = T_->transpose() * G.row(i).transpose();
+    } else {
+      n.head(r_) = G.row(i).transpose();
+    }
+    n.tail(nv_ - r_).setZero();
+    const int k = slack[static_cast<size_t>(i)];
+    if (k >= 0) n[r_ + k] = sign[static_cast<size_t>(i)];
+    is_formed_[static_cast<size_t>(i)] = 1;
+  }
+  return Eigen::Map<const Eigen::VectorXd>(out, nv_);
+}
+
+void ConstraintRows::product(const Eigen::VectorXd& y, Eigen::VectorXd& out) {
+  if (T_ != nullptr) {
+    t_.noalias() = *T_ * y.head(r_);
+    out.noalias() = G * t_;
+  } else {
+    out.noalias() = G * y.head(r_);
+  }
+  for (Eigen::Index i = 0; i < G.rows(); ++i) {
+    const int k = slack[static_cast<size_t>(i)];
+    if (k >= 0) out[i] += sign[static_cast<size_t>(i)] * y[r_ + k];
+  }
+}
+
 const char* to_string(QPStatus status) {
   switch (status) {
     case QPStatus::Optimal:
@@ -140,13 +191,14 @@ void DualActiveSetQP::drop_active(int position) {
   u_[q_] = 0.0;
 }
 
-bool DualActiveSetQP::add_equalities(const RowMatrix& E, const Eigen::VectorXd& e) {
-  for (Eigen::Index i = 0; i < E.rows(); ++i) {
-    const double dd2 = directions(E.row(i).transpose());
-    const double residual = E.row(i).dot(y_) - e[i];
+bool DualActiveSetQP::add_equalities(ConstraintRows& E) {
+  for (Eigen::Index i = 0; i < E.size(); ++i) {
+    const auto n = E.row(i);
+    const double dd2 = directions(n);
+    const double residual = n.dot(y_) - E.c[i];
     if (dd2 <= kDependent * kDependent * d_.squaredNorm()) {
       // Dependent on the equalities already held: consistent or infeasible.
-      const double scale = 1.0 + std::abs(e[i]) + E.row(i).norm() * y_.norm();
+      const double scale = 1.0 + std::abs(E.c[i]) + n.norm() * y_.norm();
       if (std::abs(residual) > 1e3 * kViolated * scale) return false;
       continue;
     }
@@ -158,16 +210,16 @@ bool DualActiveSetQP::add_equalities(const RowMatrix& E, const Eigen::VectorXd& 
   return true;
 }
 
-bool DualActiveSetQP::warm_start(const RowMatrix& N, const Eigen::VectorXd& c,
-                                 const std::vector<int>& warm) {
+bool DualActiveSetQP::warm_start(ConstraintRows& N, const std::vector<int>& warm) {
   // Each step lands on the equality-constrained minimum of the set so far,
   // with the stationarity multipliers; it is a valid dual start only if the
   // inequality multipliers end up non-negative.
   for (int j : warm) {
-    if (j < 0 || j >= N.rows() || is_active_[j] || q_ >= nv_) continue;
-    const double dd2 = directions(N.row(j).transpose());
+    if (j < 0 || j >= N.size() || is_active_[j] || q_ >= nv_) continue;
+    const auto n = N.row(j);
+    const double dd2 = directions(n);
     if (dd2 <= kDependent * kDependent * d_.squaredNorm()) continue;
-    const double t = -(N.row(j).dot(y_) - c[j]) / dd2;
+    const double t = -(n.dot(y_) - N.c[j]) / dd2;
     y_ += t * z_;
     if (q_ > 0) u_.head(q_) -= t * r_;
     append_active(j, t);
@@ -184,11 +236,10 @@ bool DualActiveSetQP::warm_start(const RowMatrix& N, const Eigen::VectorXd& c,
 }
 
 bool DualActiveSetQP::solve_guess(const Eigen::VectorXd& h, const Eigen::VectorXd& a,
-                                  const RowMatrix& E, const Eigen::VectorXd& e,
-                                  const RowMatrix& N, const Eigen::VectorXd& c,
+                                  ConstraintRows& E, ConstraintRows& N,
                                   const std::vector<int>& warm) {
-  const Eigen::Index m = N.rows();
-  const Eigen::Index ne = E.rows();
+  const Eigen::Index m = N.size();
+  const Eigen::Index ne = E.size();
   guess_.clear();
   for (int j : warm) {
     if (j < 0 || j >= m || is_active_[j]) continue;
@@ -200,46 +251,62 @@ bool DualActiveSetQP::solve_guess(const Eigen::VectorXd& h, const Eigen::VectorX
   // In ŷ = H^{1/2} y the objective is ½||ŷ||² + âᵀŷ with â = H^{-1/2} a and
   // the held rows are B ŷ = c_A with B = N_A H^{-1/2}. With Bᵀ = Q R:
   // Rᵀ t = c_A + B â, ŷ = −â + Q t, and the multipliers are u = R⁻¹ t.
+  // Coordinates no held row touches are left out of the QR (there ŷ = −â
+  // exactly): a reflector through them would put round-off there, which
+  // H^{-1/2} magnifies where the curvature is only the proximal μ.
   hinv_sqrt_ = h.cwiseSqrt().cwiseInverse();
-  Bt_.resize(nv_, q);
+  a_hat_ = a.cwiseProduct(hinv_sqrt_);
+  Bfull_.resize(nv_, q);
   rhs_.resize(q);
   for (Eigen::Index i = 0; i < ne; ++i) {
-    Bt_.col(i) = E.row(i).transpose().cwiseProduct(hinv_sqrt_);
-    rhs_[i] = e[i];
+    Bfull_.col(i) = E.row(i).cwiseProduct(hinv_sqrt_);
+    rhs_[i] = E.c[i];
   }
   for (size_t g = 0; g < guess_.size(); ++g) {
     const Eigen::Index k = ne + static_cast<Eigen::Index>(g);
-    Bt_.col(k) = N.row(guess_[g]).transpose().cwiseProduct(hinv_sqrt_);
-    rhs_[k] = c[guess_[g]];
+    Bfull_.col(k) = N.row(guess_[g]).cwiseProduct(hinv_sqrt_);
+    rhs_[k] = N.c[guess_[g]];
   }
-  col_norms_ = Bt_.colwise().norm().transpose();
-  const Eigen::VectorXd a_hat = a.cwiseProduct(hinv_sqrt_);
-  rhs_.noalias() += Bt_.transpose() * a_hat;
-  qr_.compute(Bt_);
+  col_norms_ = Bfull_.colwise().norm().transpose();
+  rhs_.noalias() += Bfull_.transpose() * a_hat_;
+  touched_.clear();
+  for (Eigen::Index i = 0; i < nv_; ++i) {
+    if ((Bfull_.row(i).array() != 0.0).any()) touched_.push_back(i);
+  }
+  const Eigen::Index nt = static_cast<Eigen::Index>(touched_.size());
+  if (nt < q) return false;
+  Eigen::MatrixXd& Bt = qr_.matrix();
+  Bt.resize(nt, q);
+  for (Eigen::Index i = 0; i < nt; ++i) Bt.row(i) = Bfull_.row(touched_[size_t(i)]);
+  qr_.factorize();
   const auto R = qr_.matrixQR().topLeftCorner(q, q);
   for (Eigen::Index k = 0; k < q; ++k) {
     // The same independence test as the active-set steps (‖d₂‖ vs ‖d‖).
     if (!(std::abs(R(k, k)) > kDependent * col_norms_[k])) return false;
   }
   t_ = R.triangularView<Eigen::Upper>().transpose().solve(rhs_);
-  y_.setZero(nv_);
-  y_.head(q) = t_;
-  y_.applyOnTheLeft(qr_.householderQ());
-  y_ -= a_hat;
+  w_.setZero(nt);
+  w_.head(q) = t_;
+  qr_.apply_q(w_);
+  y_ = -a_hat_;
+  for (Eigen::Index i = 0; i < nt; ++i) y_[touched_[size_t(i)]] += w_[i];
   y_.array() *= hinv_sqrt_.array();
   // One step of refinement on the held rows, their residual taken in y: the
   // scaling by H^{-1/2} mixes curvatures 1 and μ, and left alone the rows
   // would hold only to ~1e-12.
-  for (Eigen::Index i = 0; i < ne; ++i) rhs_[i] = e[i] - E.row(i).dot(y_);
+  for (Eigen::Index i = 0; i < ne; ++i) rhs_[i] = E.c[i] - E.row(i).dot(y_);
   for (size_t g = 0; g < guess_.size(); ++g) {
-    rhs_[ne + static_cast<Eigen::Index>(g)] = c[guess_[g]] - N.row(guess_[g]).dot(y_);
+    rhs_[ne + static_cast<Eigen::Index>(g)] = N.c[guess_[g]] - N.row(guess_[g]).dot(y_);
   }
   R.triangularView<Eigen::Upper>().transpose().solveInPlace(rhs_);
   t_ += rhs_;
-  z_.setZero(nv_);
-  z_.head(q) = rhs_;
-  z_.applyOnTheLeft(qr_.householderQ());
-  y_.array() += z_.array() * hinv_sqrt_.array();
+  w_.setZero(nt);
+  w_.head(q) = rhs_;
+  qr_.apply_q(w_);
+  for (Eigen::Index i = 0; i < nt; ++i) {
+    const Eigen::Index j = touched_[size_t(i)];
+    y_[j] += w_[i] * hinv_sqrt_[j];
+  }
   u_ = R.triangularView<Eigen::Upper>().solve(t_);
   if (!y_.allFinite() || !u_.allFinite()) return false;
 
@@ -247,45 +314,44 @@ bool DualActiveSetQP::solve_guess(const Eigen::VectorXd& h, const Eigen::VectorX
   for (Eigen::Index k = ne; k < q; ++k) {
     if (u_[k] < -kNegativeMultiplier * (1.0 + umax)) return false;
   }
-  slack_.noalias() = N * y_;
-  slack_ -= c;
+  N.product(y_, slack_);
+  slack_ -= N.c;
   const double ynorm = y_.norm();
   for (Eigen::Index i = 0; i < m; ++i) {
-    if (is_active_[i] || row_norms_[i] == 0.0) continue;
-    if (slack_[i] < -kViolated * (1.0 + std::abs(c[i]) + row_norms_[i] * ynorm)) return false;
+    if (is_active_[i] || N.norm(i) == 0.0) continue;
+    if (slack_[i] < -kViolated * (1.0 + std::abs(N.c[i]) + N.norm(i) * ynorm)) return false;
   }
   active_ineq_ = guess_;
   return true;
 }
 
 QPStatus DualActiveSetQP::solve(const Eigen::VectorXd& h, const Eigen::VectorXd& a,
-                                const RowMatrix& E, const Eigen::VectorXd& e, const RowMatrix& N,
-                                const Eigen::VectorXd& c, const std::vector<int>* warm,
-                                int max_iter) {
+                                ConstraintRows& E, ConstraintRows& N,
+                                const std::vector<int>* warm, int max_iter) {
   iterations_ = 0;
   active_ineq_.clear();
-  const Eigen::Index m = N.rows();
+  const Eigen::Index m = N.size();
+  const Eigen::VectorXd& c = N.c;
   if (!(h.array() > 0.0).all() || !h.allFinite() || !a.allFinite()) {
     return QPStatus::NumericalFailure;
   }
   is_active_.assign(static_cast<size_t>(m), 0);
-  row_norms_ = N.rowwise().norm();
 
   nv_ = static_cast<int>(h.size());
   if (warm != nullptr && !warm->empty() && m > 0) {
-    if (solve_guess(h, a, E, e, N, c, *warm)) return QPStatus::Optimal;
+    if (solve_guess(h, a, E, N, *warm)) return QPStatus::Optimal;
     is_active_.assign(static_cast<size_t>(m), 0);
   }
   ignored_.assign(static_cast<size_t>(m), 0);
   bool restart = false;
   reset(h, a);
-  if (!add_equalities(E, e)) return QPStatus::Infeasible;
+  if (!add_equalities(E)) return QPStatus::Infeasible;
   if (warm != nullptr && !warm->empty() && m > 0) {
-    if (!warm_start(N, c, *warm)) {
+    if (!warm_start(N, *warm)) {
       // Wrong guess: start again from the unconstrained minimum.
       is_active_.assign(static_cast<size_t>(m), 0);
       reset(h, a);
-      add_equalities(E, e);
+      add_equalities(E);
     }
   }
 
@@ -294,22 +360,22 @@ QPStatus DualActiveSetQP::solve(const Eigen::VectorXd& h, const Eigen::VectorXd&
       restart = false;
       is_active_.assign(static_cast<size_t>(m), 0);
       reset(h, a);
-      add_equalities(E, e);
+      add_equalities(E);
     }
     // Most violated inactive inequality, measured in distance to its plane.
     int p = -1;
     double worst = 0.0;
     if (m > 0) {
-      slack_.noalias() = N * y_;
+      N.product(y_, slack_);
       slack_ -= c;
       const double ynorm = y_.norm();
       for (Eigen::Index i = 0; i < m; ++i) {
         if (is_active_[i] || ignored_[i]) continue;
         const double s = slack_[i];
         if (!std::isfinite(s)) return QPStatus::NumericalFailure;
-        const double tol = kViolated * (1.0 + std::abs(c[i]) + row_norms_[i] * ynorm);
-        if (s >= -tol || row_norms_[i] == 0.0) continue;
-        const double scaled = s / row_norms_[i];
+        const double tol = kViolated * (1.0 + std::abs(c[i]) + N.norm(i) * ynorm);
+        if (s >= -tol || N.norm(i) == 0.0) continue;
+        const double scaled = s / N.norm(i);
         if (scaled < worst) {
           worst = scaled;
           p = static_cast<int>(i);
@@ -323,7 +389,7 @@ QPStatus DualActiveSetQP::solve(const Eigen::VectorXd& h, const Eigen::VectorXd&
     double s_p = slack_[p];
     while (true) {
       if (++iterations_ > max_iter) return QPStatus::IterationLimit;
-      const double dd2 = directions(N.row(p).transpose());
+      const double dd2 = directions(N.row(p));
       const bool dependent = dd2 <= kDependent * kDependent * d_.squaredNorm();
       // Partial step: the first active inequality whose multiplier reaches 0.
       double t1 = kInf;
@@ -340,7 +406,7 @@ QPStatus DualActiveSetQP::solve(const Eigen::VectorXd& h, const Eigen::VectorXd&
       const double t2 = dependent ? kInf : std::max(0.0, -s_p) / dd2;
       const double t = std::min(t1, t2);
       if (t == kInf) {
-        const double scale = 1.0 + std::abs(c[p]) + row_norms_[p] * y_.norm();
+        const double scale = 1.0 + std::abs(c[p]) + N.norm(p) * y_.norm();
         if (!(std::abs(s_p) <= kRoundOff * scale)) return QPStatus::Infeasible;
         ignored_[p] = 1;
         restart = true;
@@ -378,7 +444,7 @@ QPStatus DualActiveSetQP::solve(const Eigen::VectorXd& h, const Eigen::VectorXd&
     const Eigen::VectorXd y_active_set = y_;
     const std::vector<int> found = active_ineq_;
     is_active_.assign(static_cast<size_t>(m), 0);
-    if (!solve_guess(h, a, E, e, N, c, found)) {
+    if (!solve_guess(h, a, E, N, found)) {
       y_ = y_active_set;
       active_ineq_ = found;
     }

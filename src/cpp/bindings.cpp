@@ -150,11 +150,16 @@ nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bo
   }
   for (double t : result.times) times.append(t);
   for (int k : result.failed) failed.append(k);
-  nb::list partial, lambdas;
-  for (Eigen::VectorXd& x : result.partial) partial.append(nb::cast(std::move(x)));
+  // One (levels × n) array rather than one array per level (each export costs).
+  using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  RowMatrix partial(static_cast<Eigen::Index>(result.partial.size()), result.x.size());
+  for (size_t k = 0; k < result.partial.size(); ++k) {
+    partial.row(static_cast<Eigen::Index>(k)) = result.partial[k].transpose();
+  }
+  nb::list lambdas;
   for (double lam : result.damping) lambdas.append(lam);
   return nb::make_tuple(nb::cast(std::move(result.x)), methods, solvers, times, failed,
-                        result.minimum_norm, partial, lambdas);
+                        result.minimum_norm, nb::cast(std::move(partial)), lambdas);
 }
 
 }  // namespace
@@ -174,7 +179,8 @@ NB_MODULE(_cascade, m) {
            nb::arg("step_ratio") = std::numeric_limits<double>::infinity(),
            nb::arg("phi_dot") = nb::none(),
            "Solve levels given as (A, b, C, lower, upper) tuples (entries may be None).\n\n"
-           "Returns (x, methods, solvers, times, failed, minimum_norm, partial, damping).\n"
+           "Returns (x, methods, solvers, times, failed, minimum_norm, partial, damping), partial\n"
+           "as one (levels, n) array.\n"
            "damping is one lambda or one per level, applied as hqp.backends.cascade does with\n"
            "DAMPING_SCALE, STEP_TRUST, STEP_RATIO = damping_scale, step_trust, step_ratio;\n"
            "phi_dot moves the final step towards phi_dot.\n"

@@ -23,17 +23,45 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 
 // rows Z with round-off zeroed: cascade._project. `identity` skips the product
-// while Z is still the identity (the first levels).
+// while Z is still the identity (the first levels). Rows with few non-zeros
+// (joint limits, a posture task's identity, selections) are sums of a few rows
+// of Z, which is much cheaper than their share of a dense product.
 template <class Rows, class Out>
 void project(const Rows& rows, const MatrixXd& Z, bool identity, Out& out) {
+  const Index m = rows.rows();
+  const Index n = rows.cols();
   if (identity) {
     out = rows;
   } else {
-    out.resize(rows.rows(), Z.cols());
-    if (rows.rows() > 0 && Z.cols() > 0) {
+    out.setZero(m, Z.cols());
+    Index dense = 0;
+    for (Index i = 0; i < m; ++i) {
+      Index nnz = 0;
+      for (Index j = 0; j < n; ++j) nnz += rows(i, j) != 0.0 ? 1 : 0;
+      if (4 * nnz > n) {
+        ++dense;
+        continue;
+      }
+      for (Index j = 0; j < n; ++j) {
+        if (rows(i, j) != 0.0) out.row(i) += rows(i, j) * Z.row(j);
+      }
+    }
+    if (dense == m && m > 0 && Z.cols() > 0) {
       out.noalias() = rows * Z;
-    } else {
-      out.setZero();
+    } else if (dense > 0 && Z.cols() > 0) {
+      RowMatrix gathered(dense, n);
+      std::vector<Index> which;
+      which.reserve(static_cast<size_t>(dense));
+      for (Index i = 0; i < m; ++i) {
+        Index nnz = 0;
+        for (Index j = 0; j < n; ++j) nnz += rows(i, j) != 0.0 ? 1 : 0;
+        if (4 * nnz > n) {
+          gathered.row(Index(which.size())) = rows.row(i);
+          which.push_back(i);
+        }
+      }
+      const MatrixXd product = gathered * Z;
+      for (size_t k = 0; k < which.size(); ++k) out.row(which[k]) = product.row(Index(k));
     }
   }
   for (Index i = 0; i < out.rows(); ++i) {
@@ -200,11 +228,12 @@ void Inherited::add(const RowMatrix& C, const VectorXd& lower, const VectorXd& u
   // Parallel unit rows (dot > 1 − PARALLEL_TOL) are within 1.5e-6 of each
   // other, so their projections on a fixed direction are too: sorting by the
   // projection finds every such pair without forming all_ all_ᵀ.
-  key_.resize(total);
-  VectorXd direction(n);
-  for (Index j = 0; j < n; ++j) direction[j] = 1.0 / double(j + 1);
-  key_.noalias() = all_ * direction;
-  const double window = 1e-5 * direction.norm();
+  if (direction_.size() != n) {
+    direction_.resize(n);
+    for (Index j = 0; j < n; ++j) direction_[j] = 1.0 / double(j + 1);
+  }
+  key_.noalias() = all_ * direction_;
+  const double window = 1e-5 * direction_.norm();
   order_.resize(static_cast<size_t>(total));
   std::iota(order_.begin(), order_.end(), 0);
   std::sort(order_.begin(), order_.end(), [&](int a, int b) { return key_[a] < key_[b]; });
@@ -224,7 +253,8 @@ void Inherited::add(const RowMatrix& C, const VectorXd& lower, const VectorXd& u
     }
   }
   if (any_parallel) {  // intersect the intervals of each group, keep its first row
-    std::vector<int> position(static_cast<size_t>(total), -1);
+    std::vector<int>& position = position_;
+    position.assign(static_cast<size_t>(total), -1);
     for (int i : rep_) position[static_cast<size_t>(i)] = 0;
     Index groups = 0;
     for (Index i = 0; i < total; ++i) {
@@ -269,16 +299,16 @@ void Inherited::add(const RowMatrix& C, const VectorXd& lower, const VectorXd& u
 
 void Inherited::include(const VectorXd& x) {
   if (C_.rows() == 0) return;
-  const VectorXd values = C_ * x;
-  lower_ = lower_.cwiseMin(values);
-  upper_ = upper_.cwiseMax(values);
+  values_.noalias() = C_ * x;
+  lower_ = lower_.cwiseMin(values_);
+  upper_ = upper_.cwiseMax(values_);
 }
 
-bool Inherited::holds(const VectorXd& x) const {
+bool Inherited::holds(const VectorXd& x) {
   if (C_.rows() == 0) return true;
-  const VectorXd values = C_ * x;
-  for (Index i = 0; i < values.size(); ++i) {
-    if (!(row_violation(values[i], lower_[i], upper_[i]) <= FEASIBILITY_TOL)) return false;
+  values_.noalias() = C_ * x;
+  for (Index i = 0; i < values_.size(); ++i) {
+    if (!(row_violation(values_[i], lower_[i], upper_[i]) <= FEASIBILITY_TOL)) return false;
   }
   return true;
 }
@@ -409,7 +439,8 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
       const auto& upper = *level.upper;
       w.values.noalias() = *level.C * x_;
       Index n_pinned = 0;
-      std::vector<char> pinned(static_cast<size_t>(p));
+      std::vector<char>& pinned = flags_;
+      pinned.assign(static_cast<size_t>(p), 0);
       for (Index i = 0; i < p; ++i) {
         pinned[size_t(i)] = row_violation(w.values[i], lower[i], upper[i]) > VIOLATED_ROW_TOL ||
                             upper[i] - lower[i] <= PINNED_WIDTH;
@@ -494,7 +525,7 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
   const Index p = level.C ? level.C->rows() : 0;
   const Index nv = r + p;
   const Index nh = inherited_.size();
-  const bool rotate = !w.T_identity;  // z = T w; without equality rows T = I
+  const MatrixXd* T = w.T_identity ? nullptr : &w.T;  // z = T w
 
   // Objective ½||M z − rhs||² + ½||v||² (+ ½λ²||z||²) in (w, v): diagonal.
   w.h.resize(nv);
@@ -503,24 +534,21 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
   w.a.head(r) = w.aw;
   w.h.tail(p).setOnes();
 
-  // This level's rows (with their slack) and the inherited ones, in (w, v).
+  // This level's rows (with their slack) and the inherited ones, in z.
   if (p > 0) {
     project(*level.C, Z_, Z_identity_, w.CZ);
-    if (rotate) w.CZV.noalias() = w.CZ * w.T;
     w.Cx.noalias() = *level.C * x_;
   }
   if (nh > 0) {
     project(inherited_.C(), Z_, Z_identity_, w.GZ);
-    if (rotate) w.GZV.noalias() = w.GZ * w.T;
     w.Gx.noalias() = inherited_.C() * x_;
   }
-  const MatrixXd& CZV = rotate ? w.CZV : w.CZ;
-  const MatrixXd& GZV = rotate ? w.GZV : w.GZ;
   const auto pinned = [&](Index i) {
     return (*level.upper)[i] - (*level.lower)[i] <= PINNED_WIDTH;
   };
   // A held row that no longer depends on z is constant and feasible: dropped.
-  std::vector<char> live(static_cast<size_t>(nh));
+  std::vector<char>& live = flags_;
+  live.assign(static_cast<size_t>(nh), 0);
   Index ne = 0, ni = 0;
   for (Index i = 0; i < p; ++i) {
     if (pinned(i)) {
@@ -535,84 +563,86 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
       ni += std::isfinite(inherited_.upper()[j]) + std::isfinite(inherited_.lower()[j]);
     }
   }
-  w.E.setZero(ne, nv);
-  w.e.resize(ne);
-  w.N.setZero(ni, nv);
-  w.c.resize(ni);
+  // Rows in the reference's order (uppers, then lowers; the level's, then the
+  // inherited ones), as N y ≥ c: an upper bound is −row ≥ −bound.
+  w.E.reset(ne, r, nv, T);
+  w.N.reset(ni, r, nv, T);
   w.keys.resize(static_cast<size_t>(ni));
   Index ie = 0, k = 0;
-  for (Index i = 0; i < p; ++i) {
-    const double lo = (*level.lower)[i] - w.Cx[i];
-    const double hi = (*level.upper)[i] - w.Cx[i];
-    if (pinned(i)) {  // zero width: an equality row
-      w.E.row(ie).head(r) = CZV.row(i);
-      w.E(ie, r + i) = 1.0;
-      w.e[ie++] = 0.5 * (lo + hi);
-      continue;
-    }
-    if (std::isfinite(hi)) {
-      w.N.row(k).head(r) = -CZV.row(i);
-      w.N(k, r + i) = -1.0;
-      w.c[k] = -hi;
-      w.keys[size_t(k++)] = 4 * i;
-    }
-    if (std::isfinite(lo)) {
-      w.N.row(k).head(r) = CZV.row(i);
-      w.N(k, r + i) = 1.0;
-      w.c[k] = lo;
-      w.keys[size_t(k++)] = 4 * i + 1;
+  for (int side = 0; side < 2; ++side) {
+    const double sign = side == 0 ? -1.0 : 1.0;
+    for (Index i = 0; i < p; ++i) {
+      const double bound = side == 0 ? (*level.upper)[i] : (*level.lower)[i];
+      if (pinned(i) || !std::isfinite(bound)) continue;
+      w.N.G.row(k) = sign * w.CZ.row(i);
+      w.N.slack[size_t(k)] = int(i);
+      w.N.sign[size_t(k)] = sign;
+      w.N.c[k] = sign * (bound - w.Cx[i]);
+      w.keys[size_t(k++)] = 4 * i + side;
     }
   }
-  for (Index j = 0; j < nh; ++j) {
-    if (!live[size_t(j)]) continue;
-    const double lo = inherited_.lower()[j] - w.Gx[j];
-    const double hi = inherited_.upper()[j] - w.Gx[j];
-    if (std::isfinite(hi)) {
-      w.N.row(k).head(r) = -GZV.row(j);
-      w.c[k] = -hi;
-      w.keys[size_t(k++)] = 4 * j + 2;
-    }
-    if (std::isfinite(lo)) {
-      w.N.row(k).head(r) = GZV.row(j);
-      w.c[k] = lo;
-      w.keys[size_t(k++)] = 4 * j + 3;
+  for (int side = 0; side < 2; ++side) {
+    const double sign = side == 0 ? -1.0 : 1.0;
+    for (Index j = 0; j < nh; ++j) {
+      const double bound = side == 0 ? inherited_.upper()[j] : inherited_.lower()[j];
+      if (!live[size_t(j)] || !std::isfinite(bound)) continue;
+      w.N.G.row(k) = sign * w.GZ.row(j);
+      w.N.c[k] = sign * (bound - w.Gx[j]);
+      w.keys[size_t(k++)] = 4 * j + 2 + side;
     }
   }
+  for (Index i = 0; i < p; ++i) {  // zero width: an equality row
+    if (!pinned(i)) continue;
+    w.E.G.row(ie) = w.CZ.row(i);
+    w.E.slack[size_t(ie)] = int(i);
+    w.E.c[ie++] = 0.5 * (((*level.lower)[i] - w.Cx[i]) + ((*level.upper)[i] - w.Cx[i]));
+  }
+  w.E.finish();
+  w.N.finish();
   map_warm_start(w, warm_keys, 4 * std::max(p, nh), options.warm_start);
   const int cap = iteration_cap(options, nv, ni + ne);
 
   QPStatus status;
   if ((w.h.array() > 0.0).all()) {  // λ > 0 or M of full column rank: strictly convex
-    status = w.qp.solve(w.h, w.a, w.E, w.e, w.N, w.c, &w.warm, cap);
+    status = w.qp.solve(w.h, w.a, w.E, w.N, &w.warm, cap);
     w.y = w.qp.y();
   } else {
     // Proximal-point loop of hqp.qp: min f(y) + μ/2 ||y − y_j||², μ shrinking,
     // each solve warm-started from the previous one's active set.
     const double scale = std::max(1.0, w.h.maxCoeff());
     double mu = PROXIMAL_WEIGHT * scale;
+    const double mu_min = PROXIMAL_WEIGHT_MIN * scale;
+    double last_step = kInf;
     w.y.setZero(nv);
     status = QPStatus::Optimal;
     for (int it = 0; it < PROXIMAL_MAX_ITER; ++it) {
       w.y_prev = w.y;
-      status = w.qp.solve(w.h.array() + mu, w.a - mu * w.y_prev, w.E, w.e, w.N, w.c, &w.warm,
-                          cap);
+      w.h_mu = w.h.array() + mu;
+      w.a_mu = w.a - mu * w.y_prev;
+      status = w.qp.solve(w.h_mu, w.a_mu, w.E, w.N, &w.warm, cap);
       if (status != QPStatus::Optimal) break;
       w.y = w.qp.y();
       // A vertex (as many independent active rows as variables) that was
       // already the answer of the previous iteration is the fixed point: the
       // step is zero but for round-off, which the test below may not see.
-      const bool vertex = w.E.rows() + Index(w.qp.active_inequalities().size()) == nv;
+      const bool vertex = ne + Index(w.qp.active_inequalities().size()) == nv;
       const bool same_set = it > 0 && same_elements(w.warm, w.qp.active_inequalities());
       w.warm = w.qp.active_inequalities();
       if (vertex && same_set) break;
-      if ((w.y - w.y_prev).norm() <= PROXIMAL_TOL * (1.0 + w.y.norm())) break;
-      mu = std::max(mu * PROXIMAL_SHRINK, PROXIMAL_WEIGHT_MIN * scale);
+      const double step = (w.y - w.y_prev).norm();
+      if (step <= PROXIMAL_TOL * (1.0 + w.y.norm())) break;
+      // At the smallest μ a step that no longer shrinks is the loop's noise
+      // floor (round-off in the multipliers over μ), not progress: going on
+      // would only let the weakly held directions drift.
+      if (mu == mu_min && same_set && step > 0.5 * last_step) break;
+      last_step = step;
+      mu = std::max(mu * PROXIMAL_SHRINK, mu_min);
     }
   }
   if (status == QPStatus::Optimal && w.y.allFinite()) {
     remember_active_set(w, warm_keys);
-    if (rotate) {
-      w.z.noalias() = w.T * w.y.head(r);
+    if (T != nullptr) {
+      w.z.noalias() = *T * w.y.head(r);
     } else {
       w.z = w.y.head(r);
     }
@@ -623,7 +653,8 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
   solver.clear();
   if (!fallback) return false;
 
-  // The level's QP as cascade._level_qp poses it, for the reference's solvers.
+  // The level's QP as cascade._level_qp poses it (G y ≤ h, A y = b, in y =
+  // (z, v)), for the reference's solvers.
   ReferenceQP ref;
   ref.P.setZero(nv, nv);
   if (m > 0) ref.P.topLeftCorner(r, r).noalias() = w.M.transpose() * w.M;
@@ -632,36 +663,15 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
   ref.q.setZero(nv);
   if (m > 0) ref.q.head(r).noalias() = -(w.M.transpose() * w.rhs);
   ref.G.setZero(ni, nv);
-  ref.h.resize(ni);
+  ref.G.leftCols(r) = -w.N.G;
+  ref.h = -w.N.c;
   ref.A.setZero(ne, nv);
-  ref.b.resize(ne);
-  Index g = 0;
-  ie = 0;
-  for (int side = 0; side < 2; ++side) {  // the reference's order: uppers, then lowers
-    for (Index i = 0; i < p; ++i) {
-      const double bound = side == 0 ? (*level.upper)[i] : (*level.lower)[i];
-      if (pinned(i) || !std::isfinite(bound)) continue;
-      const double sign = side == 0 ? 1.0 : -1.0;
-      ref.G.row(g).head(r) = sign * w.CZ.row(i);
-      ref.G(g, r + i) = sign;
-      ref.h[g++] = sign * (bound - w.Cx[i]);
-    }
+  ref.A.leftCols(r) = w.E.G;
+  ref.b = w.E.c;
+  for (Index i = 0; i < ni; ++i) {
+    if (w.N.slack[size_t(i)] >= 0) ref.G(i, r + w.N.slack[size_t(i)]) = -w.N.sign[size_t(i)];
   }
-  for (int side = 0; side < 2; ++side) {
-    for (Index j = 0; j < nh; ++j) {
-      const double bound = side == 0 ? inherited_.upper()[j] : inherited_.lower()[j];
-      if (!live[size_t(j)] || !std::isfinite(bound)) continue;
-      const double sign = side == 0 ? 1.0 : -1.0;
-      ref.G.row(g).head(r) = sign * w.GZ.row(j);
-      ref.h[g++] = sign * (bound - w.Gx[j]);
-    }
-  }
-  for (Index i = 0; i < p; ++i) {
-    if (!pinned(i)) continue;
-    ref.A.row(ie).head(r) = w.CZ.row(i);
-    ref.A(ie, r + i) = 1.0;
-    ref.b[ie++] = 0.5 * (((*level.lower)[i] - w.Cx[i]) + ((*level.upper)[i] - w.Cx[i]));
-  }
+  for (Index i = 0; i < ne; ++i) ref.A(i, r + w.E.slack[size_t(i)]) = 1.0;
   Eigen::VectorXd y;
   if (fallback(ref, y, solver) && y.size() == nv && y.allFinite()) {
     w.z = y.head(r);
@@ -693,38 +703,34 @@ bool Cascade::minimum_norm(const Options& options, const Fallback& fallback) {
   project(inherited_.C(), Z_, Z_identity_, w.GZ);
   w.Gx.noalias() = inherited_.C() * x_;
   Index ni = 0;
-  std::vector<char> live(static_cast<size_t>(nh));
+  std::vector<char>& live = flags_;
+  live.assign(static_cast<size_t>(nh), 0);
   for (Index j = 0; j < nh; ++j) {
     live[size_t(j)] = (w.GZ.row(j).array() != 0.0).any();
     if (live[size_t(j)]) {
       ni += std::isfinite(inherited_.upper()[j]) + std::isfinite(inherited_.lower()[j]);
     }
   }
-  w.N.setZero(ni, r);
-  w.c.resize(ni);
+  w.E.reset(0, r, r, nullptr);
+  w.N.reset(ni, r, r, nullptr);
   w.keys.resize(static_cast<size_t>(ni));
-  w.E.resize(0, r);
-  w.e.resize(0);
   Index k = 0;
-  for (Index j = 0; j < nh; ++j) {
-    if (!live[size_t(j)]) continue;
-    const double lo = inherited_.lower()[j] - w.Gx[j];
-    const double hi = inherited_.upper()[j] - w.Gx[j];
-    if (std::isfinite(hi)) {
-      w.N.row(k) = -w.GZ.row(j);
-      w.c[k] = -hi;
-      w.keys[size_t(k++)] = 2 * j;
-    }
-    if (std::isfinite(lo)) {
-      w.N.row(k) = w.GZ.row(j);
-      w.c[k] = lo;
-      w.keys[size_t(k++)] = 2 * j + 1;
+  for (int side = 0; side < 2; ++side) {
+    const double sign = side == 0 ? -1.0 : 1.0;
+    for (Index j = 0; j < nh; ++j) {
+      const double bound = side == 0 ? inherited_.upper()[j] : inherited_.lower()[j];
+      if (!live[size_t(j)] || !std::isfinite(bound)) continue;
+      w.N.G.row(k) = sign * w.GZ.row(j);
+      w.N.c[k] = sign * (bound - w.Gx[j]);
+      w.keys[size_t(k++)] = 2 * j + side;
     }
   }
+  w.E.finish();
+  w.N.finish();
   map_warm_start(w, w.warm_keys, 2 * nh, options.warm_start);
   w.h.setOnes(r);
   const QPStatus status =
-      w.qp.solve(w.h, w.a, w.E, w.e, w.N, w.c, &w.warm, iteration_cap(options, r, ni));
+      w.qp.solve(w.h, w.a, w.E, w.N, &w.warm, iteration_cap(options, r, ni));
   if (status == QPStatus::Optimal) {
     remember_active_set(w, w.warm_keys);
     x_.noalias() += Z_ * w.qp.y();
@@ -735,8 +741,8 @@ bool Cascade::minimum_norm(const Options& options, const Fallback& fallback) {
   ReferenceQP ref;
   ref.P.setIdentity(r, r);
   ref.q = w.a;
-  ref.G = -w.N;  // G z ≤ h form
-  ref.h = -w.c;
+  ref.G = -w.N.G;  // G z ≤ h form
+  ref.h = -w.N.c;
   ref.A.resize(0, r);
   ref.b.resize(0);
   Eigen::VectorXd y;

@@ -119,7 +119,7 @@ class Inherited {
   void add(const RowMatrix& C, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
            RowMatrix& closed);
   void include(const Eigen::VectorXd& x);
-  bool holds(const Eigen::VectorXd& x) const;
+  bool holds(const Eigen::VectorXd& x);
   Eigen::Index size() const { return C_.rows(); }
   const RowMatrix& C() const { return C_; }
   const Eigen::VectorXd& lower() const { return lower_; }
@@ -130,8 +130,8 @@ class Inherited {
   Eigen::VectorXd lower_, upper_;
   // Scratch of add(), kept to avoid reallocating every tick.
   RowMatrix all_;
-  Eigen::VectorXd lo_, hi_, key_;
-  std::vector<int> order_, rep_;
+  Eigen::VectorXd lo_, hi_, key_, direction_, values_;
+  std::vector<int> order_, rep_, position_;
 };
 
 //! Per-level workspace, reused from call to call while the shapes stay.
@@ -143,13 +143,17 @@ struct LevelWork {
   Eigen::Index rank = 0;
   bool T_identity = false;
   Eigen::MatrixXd T, Nm, Nk, Q, Rinv, Rd;  // Nk: null space of [M; held rows]
+  Eigen::MatrixXd Mc, Tc, Nc;               // M's non-zero columns, their factors
+  std::vector<Eigen::Index> columns;
   Eigen::VectorXd hw, aw;
   Eigen::JacobiSVD<Eigen::MatrixXd> svd;
-  Eigen::HouseholderQR<Eigen::MatrixXd> qr, qr_damped;
-  // The QP in y = (w, v).
-  Eigen::MatrixXd CZ, GZ, CZV, GZV, K;
-  RowMatrix E, N, pinned_rows, free_rows, closed_rows, held_a, held_b;
-  Eigen::VectorXd e, c, h, a, y, y_prev, Cx, Gx, lo, hi;
+  SmallQR qr, qr_damped;
+  // The QP in y = (w, v): its rows in z (CZ level's, GZ inherited), as
+  // E y = e and N y ≥ c.
+  Eigen::MatrixXd CZ, GZ, K;
+  ConstraintRows E, N;
+  RowMatrix pinned_rows, free_rows, closed_rows, held_a, held_b;
+  Eigen::VectorXd h, a, h_mu, a_mu, y, y_prev, Cx, Gx, lo, hi;
   std::vector<int64_t> keys;       // identity of each row of N, for the warm start
   // Active sets of the last solve with this shape: the level's QP, and its
   // damped twin (a limit level at an algorithmic singularity).
@@ -188,6 +192,7 @@ class Cascade {
   Eigen::VectorXd x_;
   Eigen::MatrixXd Z_, Z_next_;
   bool Z_identity_ = true;  // Z is still I: products with it are skipped
+  std::vector<char> flags_;  // per-row scratch
   Inherited inherited_;
   std::vector<LevelWork> work_;
   LevelWork final_;  // the minimum-norm step

@@ -44,13 +44,14 @@ bool certified_full_rank(const MatrixXd& QR, Index k, MatrixXd& Rinv) {
 
 // Upper-triangular R̃ with R̃ᵀR̃ = SᵀS + λ²I, S square upper triangular (k×k):
 // the QR of [S; λI], so that the damped Hessian is never formed.
-void damped_factor(const MatrixXd& S, double lam, Eigen::HouseholderQR<MatrixXd>& qr,
-                   MatrixXd& Rd) {
+template <class Square>
+void damped_factor(const Square& S, double lam, SmallQR& qr, MatrixXd& Rd) {
   const Index k = S.cols();
-  MatrixXd stacked = MatrixXd::Zero(2 * k, k);
+  MatrixXd& stacked = qr.matrix();
+  stacked.setZero(2 * k, k);
   stacked.topRows(k) = S;
   stacked.bottomRows(k).diagonal().setConstant(lam);
-  qr.compute(stacked);
+  qr.factorize();
   Rd = qr.matrixQR().topRows(k).triangularView<Eigen::Upper>();
 }
 
@@ -64,27 +65,27 @@ void svd_of(const MatrixXd& M, LevelWork& w, bool thin_u, VectorXd& s, const Mat
   V = &w.svd.matrixV();
 }
 
-}  // namespace
-
-void factor(LevelWork& w, double lam) {
-  const Index m = w.M.rows();
-  const Index r = w.M.cols();
+// The factorisation of `M` (its columns all non-zero) into w.rank, w.T, w.hw,
+// w.aw, w.Nm.
+void factor_columns(const MatrixXd& M, LevelWork& w, double lam) {
+  const Index m = M.rows();
+  const Index r = M.cols();
   w.T_identity = false;
   w.hw.setZero(r);
   w.aw.setZero(r);
   const double lam2 = lam * lam;
   if (m >= r) {  // M = Q R: full column rank means no null space
-    w.qr.compute(w.M);
+    w.qr.compute(M);
     if (certified_full_rank(w.qr.matrixQR(), r, w.Rinv)) {
       w.rank = r;
-      w.Uty.noalias() = w.qr.householderQ().adjoint() * w.rhs;  // Qᵀ rhs
+      w.Uty = w.rhs;  // Qᵀ rhs
+      w.qr.apply_qt(w.Uty);
       const auto R = w.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>();
       if (lam == 0.0) {  // ŵ = R z: ½||ŵ − Qᵀrhs||²
         w.T = w.Rinv;
         w.aw = -w.Uty.head(r);
       } else {  // ŵ = R̃ z, R̃ᵀR̃ = RᵀR + λ²I
-        damped_factor(w.qr.matrixQR().topLeftCorner(r, r).triangularView<Eigen::Upper>(), lam,
-                      w.qr_damped, w.Rd);
+        damped_factor(R, lam, w.qr_damped, w.Rd);
         w.T.setIdentity(r, r);
         w.Rd.triangularView<Eigen::Upper>().solveInPlace(w.T);
         w.aw.noalias() = R.transpose() * w.Uty.head(r);
@@ -96,24 +97,18 @@ void factor(LevelWork& w, double lam) {
       return;
     }
   } else {  // Mᵀ = Q R, M = Rᵀ Q₁ᵀ: full row rank leaves the null space Q₂
-    w.qr.compute(w.M.transpose());
+    w.qr.compute(M.transpose());
     if (certified_full_rank(w.qr.matrixQR(), m, w.Rinv)) {
       w.rank = m;
-      w.Q = w.qr.householderQ();
+      w.qr.full_q(w.Q);
       w.T.resize(r, r);
       const auto R = w.qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>();
       if (lam == 0.0) {  // ŵ₁ = Rᵀ Q₁ᵀ z = M z: ½||ŵ₁ − rhs||²
         w.T.leftCols(m).noalias() = w.Q.leftCols(m) * w.Rinv.transpose();
         w.aw.head(m) = -w.rhs;
       } else {  // ŵ₁ = R̃ Q₁ᵀ z, R̃ᵀR̃ = R Rᵀ + λ²I
-        MatrixXd Rt = w.qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>();
-        Rt.transposeInPlace();
         // [Rᵀ; λI] is lower-over-diagonal; its QR gives R̃ all the same.
-        MatrixXd stacked = MatrixXd::Zero(2 * m, m);
-        stacked.topRows(m) = Rt;
-        stacked.bottomRows(m).diagonal().setConstant(lam);
-        w.qr_damped.compute(stacked);
-        w.Rd = w.qr_damped.matrixQR().topRows(m).triangularView<Eigen::Upper>();
+        damped_factor(R.transpose(), lam, w.qr_damped, w.Rd);
         MatrixXd Rd_inv = MatrixXd::Identity(m, m);
         w.Rd.triangularView<Eigen::Upper>().solveInPlace(Rd_inv);
         w.T.leftCols(m).noalias() = w.Q.leftCols(m) * Rd_inv;
@@ -132,13 +127,65 @@ void factor(LevelWork& w, double lam) {
   VectorXd s;
   const MatrixXd* U = nullptr;
   const MatrixXd* V = nullptr;
-  svd_of(w.M, w, true, s, U, V);
+  svd_of(M, w, true, s, U, V);
   w.rank = rank_cut(s);
   w.T = *V;
   w.Uty.noalias() = U->leftCols(w.rank).transpose() * w.rhs;
   for (Index i = 0; i < r; ++i) w.hw[i] = lam2 + (i < w.rank ? s[i] * s[i] : 0.0);
   for (Index i = 0; i < w.rank; ++i) w.aw[i] = -s[i] * w.Uty[i];
   w.Nm = V->rightCols(r - w.rank);
+}
+
+}  // namespace
+
+void factor(LevelWork& w, double lam) {
+  // A coordinate of z that M does not touch is flat for the level (zero
+  // curvature, zero gradient): it stays an axis of the basis T exactly. Mixed
+  // into the other flat directions by the factorisation, it would couple to
+  // the inequality rows and drift under the proximal loop's round-off.
+  const Index r = w.M.cols();
+  w.columns.clear();
+  for (Index j = 0; j < r; ++j) {
+    if ((w.M.col(j).array() != 0.0).any()) w.columns.push_back(j);
+  }
+  const Index rc = Index(w.columns.size());
+  if (rc == r) {
+    factor_columns(w.M, w, lam);
+    return;
+  }
+  w.Mc.resize(w.M.rows(), rc);
+  for (Index k = 0; k < rc; ++k) w.Mc.col(k) = w.M.col(w.columns[size_t(k)]);
+  if (rc > 0) {
+    factor_columns(w.Mc, w, lam);
+  } else {
+    w.rank = 0;
+    w.T.resize(0, 0);
+    w.hw.resize(0);
+    w.aw.resize(0);
+    w.Nm.resize(0, 0);
+  }
+  // Embed: the factored columns, then one axis per untouched coordinate.
+  w.Tc.swap(w.T);
+  w.T.setZero(r, r);
+  w.Nc.swap(w.Nm);
+  w.Nm.setZero(r, w.Nc.cols() + (r - rc));
+  const Eigen::VectorXd hw = w.hw, aw = w.aw;
+  w.hw.setConstant(r, lam * lam);
+  w.aw.setZero(r);
+  w.hw.head(rc) = hw;
+  w.aw.head(rc) = aw;
+  for (Index k = 0; k < rc; ++k) {
+    const Index i = w.columns[size_t(k)];
+    w.T.row(i).head(rc) = w.Tc.row(k);
+    w.Nm.row(i).head(w.Nc.cols()) = w.Nc.row(k);
+  }
+  for (Index j = 0, extra = 0; j < r; ++j) {
+    if ((w.M.col(j).array() != 0.0).any()) continue;
+    w.T(j, rc + extra) = 1.0;
+    w.Nm(j, w.Nc.cols() + extra) = 1.0;
+    ++extra;
+  }
+  w.T_identity = false;
 }
 
 // Orthonormal null-space basis of K (rows × r), as linalg.nullspace_basis:
@@ -165,7 +212,7 @@ void null_basis(const MatrixXd& K_in, LevelWork& w, MatrixXd& out) {
   } else {
     w.qr.compute(K.transpose());
     if (certified_full_rank(w.qr.matrixQR(), live, w.Rinv)) {
-      w.Q = w.qr.householderQ();
+      w.qr.full_q(w.Q);
       out = w.Q.rightCols(r - live);
       return;
     }

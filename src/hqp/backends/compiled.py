@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
@@ -147,20 +148,29 @@ def solve_cascade_compiled(
         times=times,
         failed=failed,
         minimum_norm=minimum_norm,
-        partial=partial,
+        partial=list(partial),
         damping=used,
     )
 
 
 def _dampings(damping: float | Sequence[float], k: int) -> float | list[float]:
     """One λ ≥ 0 for every level, or one per level (checked)."""
-    values = [damping] if np.ndim(damping) == 0 else list(damping)  # type: ignore[arg-type]
-    if np.ndim(damping) != 0 and len(values) != k:
-        raise InvalidOptionError(f"damping has {len(values)} entries for {k} levels")
+    scalar = type(damping) is float or type(damping) is int or isinstance(damping, numbers.Real)
+    if scalar:
+        values = [float(damping)]  # type: ignore[arg-type]
+    else:
+        try:
+            values = [float(v) for v in damping]  # type: ignore[union-attr]
+        except (TypeError, ValueError):
+            raise InvalidOptionError(
+                f"damping must be a number or one number per level, got {damping!r}"
+            ) from None
+        if len(values) != k:
+            raise InvalidOptionError(f"damping has {len(values)} entries for {k} levels")
     for value in values:
-        if not (isinstance(value, (int, float, np.number)) and math.isfinite(value) and value >= 0):
-            raise InvalidOptionError(f"damping must be finite numbers >= 0, got {damping!r}")
-    return float(values[0]) if np.ndim(damping) == 0 else [float(v) for v in values]
+        if not (math.isfinite(value) and value >= 0.0):
+            raise InvalidOptionError(f"damping must be finite and >= 0, got {damping!r}")
+    return values[0] if scalar else values
 
 
 def _kernel(shape: tuple) -> _cascade.Kernel:
