@@ -13,8 +13,10 @@ discards 2 s of warm-up and prints the achieved rate and tick-time percentiles.
 
 ``--switch`` opens one page and switches through every scene from the Scene
 dropdown, ``--rounds`` times; it prints, per scene, the server's switch (tick lock
-held) and the time from the click until the page has mounted the new robot. The
-first round may load robots the background preload has not reached yet.
+held: teardown and build), how long the click took to go through (a page busy
+drawing the previous scene in software WebGL answers late), and the time from the
+click until the page has mounted the new robot. The first round may load robots
+the background preload has not reached yet.
 """
 
 from __future__ import annotations
@@ -79,6 +81,15 @@ def measure_rate(args: argparse.Namespace, playwright) -> None:
 def measure_switches(args: argparse.Namespace, playwright) -> None:
     server = start_viser_server()
     app = build_app("panda", server)
+    builds: dict[str, float] = {}
+    switch = app.switch_scene
+
+    def timed(name: str) -> None:  # the server's part: tick lock held, teardown + build
+        t0 = time.perf_counter()
+        switch(name)
+        builds[name] = time.perf_counter() - t0
+
+    app.switch_scene = timed  # type: ignore[method-assign]
     try:
         browser = playwright.chromium.launch(
             executable_path=str(CHROMIUM_PATH), headless=True, args=list(CHROMIUM_ARGS)
@@ -92,12 +103,13 @@ def measure_switches(args: argparse.Namespace, playwright) -> None:
                 t0 = time.monotonic()
                 page.get_by_role("combobox", name="Scene").click()
                 page.get_by_role("option", name=scene, exact=True).click()
+                clicked = time.monotonic() - t0
                 wait_until(lambda scene=scene: app.scene.name == scene, 30.0, scene)
-                server_side = time.monotonic() - t0
                 wait_for_scene_nodes(page, [f"/hqp/{scene}/robot/visual"], timeout=60.0)
                 shown = time.monotonic() - t0
-                print(f"round {round_ + 1} {scene:<9} server {server_side:5.2f} s, "
-                      f"click to robot in the page {shown:5.2f} s")  # fmt: skip
+                build = builds.get(scene, 0.0)
+                print(f"round {round_ + 1} {scene:<9} server {build:5.2f} s; page: click "
+                      f"{clicked:5.2f} s, to the robot mounted {shown:5.2f} s")  # fmt: skip
         browser.close()
     finally:
         app.stop()

@@ -123,8 +123,8 @@ class App(Commands):
         animate: Move the target on a circle from the start.
         light_rendering: Draw without environment map and shadows.
         clock: Monotonic time (s) for the loop statistics and the measured period.
-        preload_scenes: Load every scene's robot in a background thread, so that
-            a scene switch takes well under 2 s.
+        preload_scenes: Load every scene's robot in a background thread once a
+            browser connects, so that a scene switch takes well under 2 s.
         extra_scenes: More scenes (name -> builder), e.g. a stack file's.
 
     Attributes:
@@ -198,8 +198,11 @@ class App(Commands):
         self.hotkeys = self._add_hotkeys()
         self.scene: Scene
         self._build(scene)
+        self._preloading = False
         if preload_scenes:
-            threading.Thread(target=self._preload, name="hqp-demo-preload", daemon=True).start()
+            # When the first browser connects: a script or test without one loads only
+            # the scenes it switches to.
+            server.on_client_connect(lambda _client: self._start_preload())
 
     # ================================================================ properties
     @property
@@ -489,6 +492,11 @@ class App(Commands):
         for folder in self.panel.folders:
             folder.remove()
         self._scene_root.remove()
+
+    def _start_preload(self) -> None:
+        if not self._preloading:
+            self._preloading = True
+            threading.Thread(target=self._preload, name="hqp-demo-preload", daemon=True).start()
 
     def _preload(self) -> None:
         try:

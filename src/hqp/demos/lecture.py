@@ -451,6 +451,7 @@ def cspace_scene() -> Scene:
         robot=robot,
         stack=stack,
         q0=A,
+        tracking=[task],
         obstacle_task=avoid,
         collision_tasks=[avoid],
         obstacles=[ball],
@@ -458,7 +459,7 @@ def cspace_scene() -> Scene:
         obstacle_radius=0.1,
         planar=True,
         top_view=True,
-        camera=((0.95, 0.0, 2.35), (0.95, 0.0, 0.0), (0.0, 1.0, 0.0)),
+        camera=((0.75, 0.0, 3.6), (0.75, 0.0, 0.0), (0.0, 1.0, 0.0)),
         tolerances={"path": 0.02},
         units={"path": "rad"},
         buttons={

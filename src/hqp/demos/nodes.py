@@ -301,7 +301,7 @@ class CSpaceMap:
         size: Its side (m).
     """
 
-    def __init__(self, server: Any, base: str, setup: Any, *, centre=(1.85, 0.0), size=1.3):
+    def __init__(self, server: Any, base: str, setup: Any, *, centre=(1.85, 0.0), size=1.2):
         self.server = server
         self.base = base
         self.setup = setup
