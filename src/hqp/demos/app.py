@@ -29,7 +29,7 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +51,6 @@ from .nodes import CSpaceMap, ObstacleNodes, SupportNodes, TargetNodes, WantedPo
 from .panel import (
     ADD_OBSTACLE,
     DOWN,
-    FORMULA_LABEL,
     FORMULATIONS,
     REMOVE_OBSTACLE,
     RESET,
@@ -60,13 +59,22 @@ from .panel import (
     UP,
     Panel,
     build_panel,
+    relabel_rows,
     sync_enabled,
 )
-from .readouts import History, Sample, status_html
+from .readouts import (
+    History,
+    Sample,
+    behind_text,
+    formula_note,
+    method_text,
+    status_html,
+    status_text,
+)
 from .scene import Scene
 from .scenes import DEFAULT_SCENE, SCENES, preload, scene_from_stack
 from .verdicts import Judge, Verdict, limit_activity, task_denials
-from .view import DistanceSegments, RobotVisualizer
+from .view import DistanceSegments, RobotVisualizer, framing
 
 __all__ = [
     "ADD_OBSTACLE",
@@ -87,8 +95,6 @@ logger = logging.getLogger("hqp.demos")
 
 ROOT = "/hqp"
 READOUT_WIDTH = 340
-VIEW_SHIFT_DEG = 19.0  # the free canvas between the panels is left of the canvas centre
-BEHIND = 0.9  # a banner below 90 % of the rate
 
 
 class App(Commands):
@@ -452,7 +458,7 @@ class App(Commands):
         self._map = CSpaceMap(server, base, scene.cspace) if scene.cspace is not None else None
         for spec in scene.decorations:
             add_decoration(server, base, spec)
-        self._camera = _initial_view(*scene.camera, top_view=scene.top_view)
+        self._camera = framing(*scene.camera, top_view=scene.top_view)
         position, look_at, up = self._camera
         server.initial_camera.position = tuple(position)
         server.initial_camera.look_at = tuple(look_at)
@@ -460,7 +466,7 @@ class App(Commands):
         self.reset_view()
 
         self.panel = build_panel(self)
-        self._relabel_rows()
+        self._row_names = relabel_rows(self)
         sync_enabled(self)
         self.draw()
         self._readouts()
@@ -653,14 +659,16 @@ class App(Commands):
             )
         self.panel.plots.update(self.history, ghost=self.ghost is not None, rate=self.rate)
         panel = self.panel
-        behind = self._behind_text(snap)
+        options = self.driver.options
+        formula = getattr(options, "obstacle_formula", None)
+        blend = self.last.blend if self.last is not None else 1.0
         content = status_html(
-            method=self._method_text(self.driver.options),
-            method_note=self._method_note(),
+            method=method_text(options),
+            method_note="" if blend >= 1.0 else f"blending {100 * blend:.0f} %",
             verdicts=verdicts,
             levels={n: i for i, level in enumerate(self.scene.stack.names()) for n in level},
-            formula_note=self._formula_note(),
-            behind=behind,
+            formula_note=None if formula is None else formula_note(formula, self.primary_task()),
+            behind=behind_text(snap, self.rate),
             ghost_method=None if self.ghost is None else self.ghost.mode,
             ghost_verdicts=() if self.ghost is None else self.ghost.verdicts,
             paused=self._paused,
@@ -668,93 +676,10 @@ class App(Commands):
         )
         if panel.verdicts.content != content:
             panel.verdicts.content = content
-        panel.status.content = self._status_text(snap)
-        self._relabel_rows()
+        plan = self.scene.cspace.message if self.scene.cspace is not None else ""
+        panel.status.content = status_text(snap, self.last, options, self.scene, plan=plan)
+        self._row_names = relabel_rows(self)
         self._sync_link()
-
-    def _behind_text(self, snap: LoopSnapshot) -> str | None:
-        measured = snap.ticks / snap.rate_hz if snap.rate_hz > 0 else 0.0  # seconds
-        if snap.ticks < 20 or measured < 0.5 or snap.rate_hz >= BEHIND * self.rate:
-            return None
-        period = 1e3 / max(snap.rate_hz, 1e-9)
-        return (
-            f"Loop behind: {snap.rate_hz:.0f} Hz of {self.rate:g} Hz. Motion stays in real "
-            f"time: each tick integrates the measured period (~{period:.1f} ms)."
-        )
-
-    def _method_text(self, options: Any) -> str:
-        if self.scene.torque is not None:
-            return f"Torque scheme: {options.scheme}"
-        if options.obstacle_formula is not None:
-            return f"Formula: {FORMULA_LABEL[options.obstacle_formula]} (backend unused)"
-        what = f"Backend: {options.backend}"
-        if options.backend == "hqp":
-            what += f" ({options.solver or hqp.DEFAULT_SOLVER})"
-        return what
-
-    def _method_note(self) -> str:
-        blend = (
-            ""
-            if self.last is None or self.last.blend >= 1.0
-            else (f"blending {100 * self.last.blend:.0f} %")
-        )
-        return blend
-
-    def _formula_note(self) -> str | None:
-        options = self.driver.options
-        formula = getattr(options, "obstacle_formula", None)
-        if formula is None:
-            return None
-        return (
-            f"Formula {FORMULA_LABEL[formula]} in force: the priority order does not apply. "
-            f"Primary task: {self.primary_task()}; collision limits enter by the formula; "
-            "the other tasks follow in their null space."
-        )
-
-    def _status_text(self, snap: LoopSnapshot) -> str:
-        r = self.last
-        lines = [f"**Loop** {snap.describe()}"]
-        if r is not None:
-            blend = "" if r.blend >= 1.0 else f" · blending {100 * r.blend:.0f} %"
-            lines.append(
-                f"**Solve** {self._method_text(self.driver.options)}: "
-                f"{1e3 * r.solve_time:.2f} ms{blend}"
-            )
-            if self.scene.collision_tasks:
-                d = r.min_distance
-                ds = self.scene.collision_tasks[0].d_safe
-                shown = "clear" if math.isinf(d) else f"{d:.3f} m"
-                flag = " ⚠ below d_safe" if d < ds else ""
-                lines.append(f"**Smallest distance** {shown} (d_safe {ds:.3f} m){flag}")
-        if self.scene.cspace is not None and self.scene.cspace.message:
-            lines.append(f"**Plan** {self.scene.cspace.message}")
-        return "  \n".join(lines)
-
-    def _relabel_rows(self) -> None:
-        names: list[str] = []
-        labels: list[str] = []
-        by_name = {v.name: v for v in self.verdicts}
-        for level, tasks in enumerate(self.scene.stack.names()):
-            for name in tasks:
-                names.append(name)
-                v = by_name.get(name)
-                mark = ""
-                if v is not None:
-                    mark = f" {v.symbol}"
-                    if v.bad:
-                        mark += f" {v.figure:.2g}"
-                labels.append(f"{level + 1}. {name}{mark}")
-        self._row_names = names
-        for row, label in zip(self.panel.rows, labels, strict=False):
-            if row.label != label:
-                row.label = label
-        if self.panel.order is not None:
-            order = " ▸ ".join(" + ".join(level) for level in self.scene.stack.names())
-            text = f"Order: {order}"
-            if getattr(self.driver.options, "obstacle_formula", None) is not None:
-                text = f"~~{text}~~ (not in force: a lecture formula is)"
-            if self.panel.order.content != text:
-                self.panel.order.content = text
 
     def _sync_link(self) -> None:
         if len(self.commands):
@@ -782,28 +707,6 @@ class App(Commands):
                 self.switch_scene(name)
             except Exception as error:
                 self._report(error)
-
-
-def _initial_view(
-    position: Sequence[float], focus: Sequence[float], up: Sequence[float], *, top_view: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Camera pose that shows ``focus`` in the free part of the canvas, between the panels.
-
-    The readouts are docked left and the control panel floats over the right of
-    the canvas, so the free part is left of the canvas centre by about
-    ``VIEW_SHIFT_DEG`` of view: turn the view direction right by that, or, for
-    a top view (which must stay straight down), slide the camera right.
-    """
-    position, focus, up = (np.asarray(v, float) for v in (position, focus, up))
-    direction = focus - position
-    right = np.cross(direction, up)
-    right /= np.linalg.norm(right)
-    if top_view:
-        shift = np.linalg.norm(direction) * math.tan(math.radians(VIEW_SHIFT_DEG))
-        return position + shift * right, focus + shift * right, up
-    camera_up = np.cross(right, direction)  # the screen's vertical, seen from the camera
-    turn = pin.AngleAxis(-math.radians(VIEW_SHIFT_DEG), camera_up / np.linalg.norm(camera_up))
-    return position, position + turn.matrix() @ direction, up
 
 
 def build_app(

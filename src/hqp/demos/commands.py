@@ -29,7 +29,7 @@ from hqp.tasks import Stack, Task
 
 from . import browser
 from .ghost import Ghost, ghost_choices, ghost_options, parse_ghost
-from .panel import FORMULA_LABEL, FORMULATIONS, sync_enabled
+from .panel import FORMULA_LABEL, FORMULATIONS, relabel_rows, sync_enabled
 from .scene import interpolate_gap
 from .verdicts import Judge
 from .view import GHOST, RobotVisualizer
@@ -177,7 +177,7 @@ class Commands:
                     f"unknown preset {label!r}; presets: {list(self.scene.presets)}"
                 )
             self.scene.stack.reorder(self.scene.presets[label])
-            self._relabel_rows()
+            self._row_names = relabel_rows(self)
 
         self._put(apply)
 
@@ -187,7 +187,7 @@ class Commands:
 
         def apply() -> None:
             self.scene.stack.reorder(names)
-            self._relabel_rows()
+            self._row_names = relabel_rows(self)
 
         self._put(apply)
 
@@ -196,7 +196,7 @@ class Commands:
 
         def apply() -> None:
             self.scene.stack.move(name, direction)
-            self._relabel_rows()
+            self._row_names = relabel_rows(self)
 
         self._put(apply)
 

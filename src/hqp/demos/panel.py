@@ -41,6 +41,8 @@ __all__ = [
     "UP",
     "Panel",
     "build_panel",
+    "relabel_rows",
+    "sync_enabled",
 ]
 
 #: Obstacle formulation labels (panel) -> ``Controller(obstacle_formula=...)``.
@@ -418,3 +420,34 @@ def sync_enabled(app: App) -> None:
         )
     else:
         p.backend_note.content = f"**{o.backend}**: {BACKEND_NOTES[o.backend]}"
+
+
+def relabel_rows(app: App) -> list[str]:
+    """Label each priority row with its entry, verdict and (when bad) figure; the names shown.
+
+    Row ``i`` shows the entry at position ``i`` of the current order, e.g.
+    ``"3. tracking ✗ 0.036"``; the markdown under the rows gives the order.
+    """
+    names: list[str] = []
+    labels: list[str] = []
+    by_name = {v.name: v for v in app.verdicts}
+    levels = app.scene.stack.names()
+    for level, entries in enumerate(levels):
+        for name in entries:
+            names.append(name)
+            v = by_name.get(name)
+            mark = ""
+            if v is not None:
+                mark = f" {v.symbol}" + (f" {v.figure:.2g}" if v.bad else "")
+            labels.append(f"{level + 1}. {name}{mark}")
+    panel = app.panel
+    for row, label in zip(panel.rows, labels, strict=False):
+        if row.label != label:
+            row.label = label
+    if panel.order is not None:
+        text = "Order: " + " ▸ ".join(" + ".join(level) for level in levels)
+        if getattr(app.driver.options, "obstacle_formula", None) is not None:
+            text = f"~~{text}~~ (not in force: a lecture formula is)"
+        if panel.order.content != text:
+            panel.order.content = text
+    return names

@@ -33,13 +33,18 @@ import numpy as np
 from .verdicts import Verdict, format_figure
 
 __all__ = [
+    "BEHIND",
     "ERROR_FLOOR",
     "PLOT_COLORS",
     "History",
     "Sample",
+    "behind_text",
+    "formula_note",
+    "method_text",
     "nice_ceiling",
     "robust_range",
     "status_html",
+    "status_text",
 ]
 
 #: Smallest error / tolerance plotted (log axis floor).
@@ -51,6 +56,8 @@ PLOT_COLORS = (
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
 )  # fmt: skip
 GHOST_SUFFIX = " (ghost)"
+#: Below this fraction of its rate, the loop shows a banner.
+BEHIND = 0.9
 
 
 @dataclass(frozen=True)
@@ -181,6 +188,65 @@ def _g(x: float) -> str:
 
 
 # ------------------------------------------------------------------------------ status
+def behind_text(snap: Any, rate: float) -> str | None:
+    """The banner's text when the loop makes less than :data:`BEHIND` of ``rate``, else ``None``.
+
+    Only after half a second of measurement (20 ticks at least).
+    """
+    measured = snap.ticks / snap.rate_hz if snap.rate_hz > 0 else 0.0  # seconds
+    if snap.ticks < 20 or measured < 0.5 or snap.rate_hz >= BEHIND * rate:
+        return None
+    period = 1e3 / max(snap.rate_hz, 1e-9)
+    return (
+        f"Loop behind: {snap.rate_hz:.0f} Hz of {rate:g} Hz. Motion stays in real "
+        f"time: each tick integrates the measured period (~{period:.1f} ms)."
+    )
+
+
+def method_text(options: Any) -> str:
+    """What computes the velocity: the backend (and QP solver), the formula, or the scheme."""
+    from hqp.qp import DEFAULT_SOLVER
+
+    from .panel import FORMULA_LABEL
+
+    if hasattr(options, "scheme"):
+        return f"Torque scheme: {options.scheme}"
+    if options.obstacle_formula is not None:
+        return f"Formula: {FORMULA_LABEL[options.obstacle_formula]} (backend unused)"
+    what = f"Backend: {options.backend}"
+    if options.backend == "hqp":
+        what += f" ({options.solver or DEFAULT_SOLVER})"
+    return what
+
+
+def formula_note(formula: str, primary: str) -> str:
+    """The note shown while one of the lecture's obstacle formulas is in force."""
+    from .panel import FORMULA_LABEL
+
+    return (
+        f"Formula {FORMULA_LABEL[formula]} in force: the priority order does not apply. "
+        f"Primary task: {primary}; collision limits enter by the formula; "
+        "the other tasks follow in their null space."
+    )
+
+
+def status_text(snap: Any, last: Any, options: Any, scene: Any, *, plan: str = "") -> str:
+    """The markdown under the plots: loop figures, solve time, smallest distance, plan."""
+    lines = [f"**Loop** {snap.describe()}"]
+    if last is not None:
+        blend = "" if last.blend >= 1.0 else f" · blending {100 * last.blend:.0f} %"
+        lines.append(f"**Solve** {method_text(options)}: {1e3 * last.solve_time:.2f} ms{blend}")
+        if scene.collision_tasks:
+            d = last.min_distance
+            ds = scene.collision_tasks[0].d_safe
+            shown = "clear" if math.isinf(d) else f"{d:.3f} m"
+            flag = " ⚠ below d_safe" if d < ds else ""
+            lines.append(f"**Smallest distance** {shown} (d_safe {ds:.3f} m){flag}")
+    if plan:
+        lines.append(f"**Plan** {plan}")
+    return "  \n".join(lines)
+
+
 def _badge(v: Verdict) -> str:
     return (
         f'<span class="hqp-badge" data-state="{html.escape(v.state)}" style="background:'

@@ -41,6 +41,7 @@ __all__ = [
     "DistanceSegments",
     "RobotVisualizer",
     "distance_color",
+    "framing",
     "mesh_asset",
     "wxyz",
 ]
@@ -54,6 +55,10 @@ TARGET_OK = (40, 150, 240)
 TARGET_WARNING = (245, 150, 0)
 OBSTACLE = (125, 95, 215)
 GHOST = (0.60, 0.42, 0.95, 0.25)  # RGBA 0-1, Pinocchio's colour convention
+
+#: The free part of the canvas, between the readouts (docked left) and the control
+#: panel (floating right), is left of the canvas centre by about this much view.
+VIEW_SHIFT_DEG = 19.0
 
 _POSE_EPS = 3e-4  # m / quaternion units: smaller changes are not sent (invisible)
 
@@ -292,3 +297,26 @@ class DistanceSegments:
             self._handle.visible = True
             self._dots.visible = True
         self._last = points
+
+
+def framing(
+    position: Any, focus: Any, up: Any, *, top_view: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Camera ``(position, look_at, up)`` that shows ``focus`` between the demo's panels.
+
+    Turns the view direction right by :data:`VIEW_SHIFT_DEG` about the screen's
+    vertical, or, for a top view (which must stay straight down), slides the
+    camera right by as much.
+    """
+    import math
+
+    position, focus, up = (np.asarray(v, float) for v in (position, focus, up))
+    direction = focus - position
+    right = np.cross(direction, up)
+    right /= np.linalg.norm(right)
+    if top_view:
+        shift = np.linalg.norm(direction) * math.tan(math.radians(VIEW_SHIFT_DEG))
+        return position + shift * right, focus + shift * right, up
+    camera_up = np.cross(right, direction)  # the screen's vertical, seen from the camera
+    turn = pin.AngleAxis(-math.radians(VIEW_SHIFT_DEG), camera_up / np.linalg.norm(camera_up))
+    return position, position + turn.matrix() @ direction, up
