@@ -27,29 +27,7 @@ from hqp.control import Controller, StepResult, TorqueController
 from hqp.robots import Robot
 from hqp.tasks import Stack, Task
 
-__all__ = ["TorqueDriver", "VelocityDriver", "single_threaded_blas"]
-
-
-_BLAS_LIMITED = False
-
-
-def single_threaded_blas() -> None:
-    """Limit BLAS to one thread for the rest of the process, if ``threadpoolctl`` is installed.
-
-    The torque controller's small triangular solves (7 x 7) take 2-3 ms each
-    when OpenBLAS spreads them over threads on a loaded machine, 20 µs on one.
-    The limit is process-wide (BLAS has one thread pool): the demo's matrices
-    are all small. Called once, by the first :class:`TorqueDriver`.
-    """
-    global _BLAS_LIMITED
-    if _BLAS_LIMITED:
-        return
-    _BLAS_LIMITED = True
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - a core dependency of hqp
-        return
-    threadpool_limits(limits=1, user_api="blas")
+__all__ = ["TorqueDriver", "VelocityDriver"]
 
 
 class VelocityDriver:
@@ -140,7 +118,6 @@ class TorqueDriver:
         self._dt = substep
         self._target_sent: Any = None
         stack.bind(robot)
-        single_threaded_blas()
 
     @property
     def options(self) -> Any:
