@@ -9,7 +9,8 @@ Threads and who touches what:
   sends the poses that changed, and every ~0.1 s the readouts. It never waits
   for a browser: viser queues outgoing messages.
 * **GUI callbacks** (viser's event loop and thread pool) and scripts call the
-  app's public methods (:meth:`App.set_backend`, :meth:`App.set_target`, ...),
+  app's public methods (:meth:`~hqp.demos.commands.Commands.set_backend`,
+  :meth:`~hqp.demos.commands.Commands.set_target`, ...),
   which only put commands on a :class:`~hqp.demos.loop.CommandQueue`; a command
   is applied at the start of the next tick. Drags and sliders are keyed, so
   only the latest value of each is pending.

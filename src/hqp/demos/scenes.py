@@ -52,7 +52,7 @@ __all__ = [
 def load_robot(name: str, **options: Any) -> Robot:
     """``hqp.robots.load(name, **options)`` once per process, handed out as a clone.
 
-    The same cache as the stack files' (:meth:`hqp.stacks.RobotSpec.load`):
+    The same cache as the stack files' (:meth:`hqp.stacks.files.RobotSpec.load`):
     the clone shares the models (and the visual model, parsed on first use)
     and has its own kinematics workspace, so a scene switch does not reload a
     URDF or re-fit the G1's meshes.
@@ -75,7 +75,7 @@ CAMERAS: dict[str, tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]
 
 
 def scene_from_stack(setup: Any, *, name: str | None = None, camera: Any = None) -> Scene:
-    """A demo scene from a loaded stack file (:func:`hqp.stacks.load_stack`).
+    """A demo scene from a loaded stack file (:func:`hqp.stacks.files.load_stack`).
 
     The file's ``view`` section gives the title, description, camera,
     gizmos, tracked tasks, spawn points and obstacle radius; its
@@ -85,7 +85,7 @@ def scene_from_stack(setup: Any, *, name: str | None = None, camera: Any = None)
     (``motion`` in the file) move as the file says.
 
     Args:
-        setup: The :class:`hqp.stacks.StackSetup`.
+        setup: The :class:`hqp.stacks.files.StackSetup`.
         name: Scene key (default: the file's ``name``).
         camera: ``(position, focus, up)`` instead of the file's camera.
     """
