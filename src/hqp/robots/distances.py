@@ -18,6 +18,7 @@ Units: metres, world frame. Nothing here is specific to one robot: a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import coal
@@ -34,10 +35,13 @@ __all__ = [
     "ZERO_VELOCITY",
     "CollisionBodies",
     "DistancePair",
+    "ObstacleWorld",
+    "PairArrays",
     "check_max_distance",
     "configure_geometry_data",
     "distance_request",
     "stack_witnesses",
+    "witnesses",
 ]
 
 #: Tolerance of coal's GJK and EPA iterations (m). coal's default, 1e-6, makes
@@ -135,6 +139,35 @@ def check_max_distance(value: object) -> float:
     return x
 
 
+class PairArrays(NamedTuple):
+    """The (body, obstacle) pairs of one query as arrays (:meth:`RobotState.distance_arrays`).
+
+    Attributes:
+        body: (K,) index of each pair's robot body (``Robot.bodies``).
+        other: (K,) index of each pair's obstacle, in the order given.
+        distance: (K,) signed distances (m).
+        point: (K, 3) closest points on the bodies, world frame.
+        other_point: (K, 3) closest points on the obstacles.
+        normal: (K, 3) unit normals from the obstacle to the body.
+        jacobian: (K, nv) rows ``J_d = nᵀ J_o``.
+        other_velocity: (K, 3) velocities of the obstacles' closest points (m/s).
+    """
+
+    body: NDArray[np.intp]
+    other: NDArray[np.intp]
+    distance: NDArray[np.float64]
+    point: NDArray[np.float64]
+    other_point: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    jacobian: NDArray[np.float64]
+    other_velocity: NDArray[np.float64]
+
+    @property
+    def approach_speed(self) -> NDArray[np.float64]:
+        """(K,) ``n_oᵀ v_o`` of each pair (m/s)."""
+        return np.einsum("ij,ij->i", self.normal, self.other_velocity)
+
+
 class CollisionBodies:
     """Read-only index of a robot's collision bodies, built once per robot.
 
@@ -169,28 +202,47 @@ class CollisionBodies:
         return len(self.names)
 
 
+_CLOSED_FORM = (coal.Sphere, coal.Capsule)
+
+#: coal's default GJK guess, and support-function guess, every query starts from.
+DEFAULT_GUESS = np.array([1.0, 0.0, 0.0])
+DEFAULT_SUPPORT_GUESS = np.zeros(2, dtype=np.int32)
+
 #: The velocity of a still obstacle's point (read-only, shared).
 ZERO_VELOCITY = np.zeros(3)
 ZERO_VELOCITY.setflags(write=False)
 
 
 def stack_witnesses(
-    triples: list[np.ndarray], fallback: list[np.ndarray]
+    triples: list[np.ndarray], fallback: list[np.ndarray] | Callable[[np.ndarray], np.ndarray]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Read-only (K, 3) witness points and unit normals from flat ``[p1, p2, n, ...]``.
 
     Normals are flipped to point from ``other`` (coal's o2) to ``body`` (o1).
     Where coal has no normal (two capsules whose axes cross: both witness points
     coincide and its normal is zero), the pair's ``fallback`` direction is used
-    (the centre of ``other`` to the centre of ``body``), then world z, so a row is
-    never NaN.
+    (the centre of ``other`` to the centre of ``body``; a list, or a function of
+    the degenerate pairs' indices), then world z, so a row is never NaN.
     """
     A = np.array(triples, dtype=float)
-    P, Q, N = A[0::3], A[1::3], -A[2::3]
+    return witnesses(A[0::3], A[1::3], -A[2::3], fallback)
+
+
+def witnesses(
+    P: np.ndarray,
+    Q: np.ndarray,
+    N: np.ndarray,
+    fallback: list[np.ndarray] | Callable[[np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``P``, ``Q`` and unit normals ``N`` (from ``other`` to ``body``), read-only (see above)."""
     norms = np.sqrt((N * N).sum(axis=1))
     degenerate = norms < _MIN_NORMAL
     if degenerate.any():
-        F = np.array(fallback, dtype=float)[degenerate]
+        F = (
+            np.array(fallback, dtype=float)[degenerate]
+            if isinstance(fallback, list)
+            else np.array(fallback(np.flatnonzero(degenerate)), dtype=float)
+        )
         f_norms = np.sqrt((F * F).sum(axis=1))
         F[f_norms < _MIN_NORMAL] = (0.0, 0.0, 1.0)
         N[degenerate] = F
@@ -199,3 +251,94 @@ def stack_witnesses(
     for a in (P, Q, N):
         a.setflags(write=False)
     return P, Q, N
+
+
+class ObstacleWorld:
+    """The robot's collision bodies and a fixed list of obstacles in one Pinocchio geometry model.
+
+    One ``pinocchio.computeDistances`` call then computes every (body,
+    obstacle) pair the bounding spheres leave, in C++: about 13 µs for the
+    Panda's 13 capsules and 3 spheres, against ~2 µs a pair called one by one
+    from Python. Moving an obstacle only moves its placement (``oMg``); the
+    model is built again only when the list of obstacles changes (a workspace
+    keeps a few, see :meth:`for_obstacles`).
+
+    Args:
+        collision_model: The robot's collision model (copied, not changed).
+        obstacles: The obstacles, in order (kept: their shapes are shared).
+    """
+
+    def __init__(self, collision_model: pin.GeometryModel, obstacles: tuple) -> None:
+        gm = pin.GeometryModel(collision_model)
+        gm.removeAllCollisionPairs()
+        n = len(gm.geometryObjects)
+        m = len(obstacles)
+        for o, ob in enumerate(obstacles):
+            gm.addGeometryObject(
+                pin.GeometryObject(f"obstacle {o}", 0, 0, pin.SE3.Identity(), ob.shape)
+            )
+        for g in range(n):
+            for o in range(m):
+                gm.addCollisionPair(pin.CollisionPair(g, n + o))
+        self.obstacles = obstacles
+        self.n_bodies = n
+        self.model = gm
+        self.data = pin.GeometryData(gm)
+        configure_geometry_data(self.data)
+        self._mask = np.zeros((n + m, n + m), dtype=bool)
+        # Proxies to the C++ requests and results, read once (indexing is slow).
+        self._requests = list(self.data.distanceRequests)
+        self._results = list(self.data.distanceResults)
+        self.size = n * m
+        # Sphere and capsule pairs have closed forms in coal; the others run GJK
+        # and keep a guess between calls (reset in compute).
+        closed = [isinstance(o.geometry, _CLOSED_FORM) for o in gm.geometryObjects]
+        self._gjk = np.array(
+            [not (closed[g] and closed[n + o]) for g in range(n) for o in range(m)], dtype=bool
+        )
+
+    def matches(self, obstacles: tuple) -> bool:
+        """Whether this world holds exactly these obstacle objects, in this order."""
+        return len(obstacles) == len(self.obstacles) and all(
+            a is b for a, b in zip(obstacles, self.obstacles, strict=True)
+        )
+
+    def compute(
+        self,
+        model: pin.Model,
+        data: pin.Data,
+        placements: list[pin.SE3],
+        pairs: np.ndarray,
+    ) -> None:
+        """Distances of the given pairs, robot placements from ``data``, obstacles' given.
+
+        Args:
+            model: The robot's kinematic model.
+            data: Its data, forward kinematics done (``oMi``).
+            placements: Each obstacle's pose in the world frame.
+            pairs: Pair indices ``body * m + obstacle`` to compute (``m``
+                obstacles); the others are switched off.
+        """
+        gm, gd, n = self.model, self.data, self.n_bodies
+        pin.updateGeometryPlacements(model, data, gm, gd)
+        for o, M in enumerate(placements):
+            gd.oMg[n + o] = M
+        m = len(self.obstacles)
+        mask = self._mask
+        mask.fill(False)
+        mask[pairs // m, n + pairs % m] = True
+        gd.setActiveCollisionPairs(gm, mask, True)
+        # Pinocchio keeps each pair's last GJK guess in its request and starts
+        # from it next time: the same q would give results that differ in the
+        # last bits with the history. Start every GJK pair from coal's default.
+        requests = self._requests
+        for k in pairs[self._gjk[pairs]].tolist():
+            request = requests[k]
+            request.cached_gjk_guess = DEFAULT_GUESS
+            request.cached_support_func_guess = DEFAULT_SUPPORT_GUESS
+        pin.computeDistances(gm, gd)
+
+    @property
+    def results(self) -> list[coal.DistanceResult]:
+        """The coal result of each pair, by pair index ``body * m + obstacle``."""
+        return self._results

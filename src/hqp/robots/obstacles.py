@@ -233,10 +233,10 @@ class Obstacle:
         """Rotation (3, 3) of the obstacle frame in the world frame, a copy."""
         return np.array(self._posed[2].rotation)
 
-    def _snapshot(self) -> tuple[coal.Transform3s, np.ndarray, np.ndarray]:
-        """``(transform, centre, twist)`` read together (see the module docstring)."""
-        tf, centre, _, twist = self._posed
-        return tf, centre, twist
+    def _snapshot(self) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
+        """``(pose, centre, twist)`` read together (see the module docstring)."""
+        _, centre, pose, twist = self._posed
+        return pose, centre, twist
 
     def __repr__(self) -> str:
         p = np.round(self._posed[1], 4).tolist()

@@ -32,7 +32,12 @@ import pinocchio as pin
 from hqp._checks import as_vector, readonly
 from hqp.errors import InvalidConfigurationError, UnknownFrameError
 
-from .distances import CollisionBodies, configure_geometry_data, distance_request
+from .distances import (
+    CollisionBodies,
+    ObstacleWorld,
+    configure_geometry_data,
+    distance_request,
+)
 from .state import RobotState
 
 __all__ = ["Robot"]
@@ -136,7 +141,9 @@ class _Workspace:
         "geometry_data",
         "request",
         "result",
+        "self_requests",
         "transforms",
+        "worlds",
     )
 
     def __init__(self, model: pin.Model, collision_model: pin.GeometryModel) -> None:
@@ -144,9 +151,11 @@ class _Workspace:
         self.dynamics_data = model.createData()
         self.geometry_data = pin.GeometryData(collision_model)
         configure_geometry_data(self.geometry_data)
+        self.self_requests = list(self.geometry_data.distanceRequests)
         self.request = distance_request()
         self.result = coal.DistanceResult()
         self.transforms = [coal.Transform3s() for _ in collision_model.geometryObjects]
+        self.worlds: list[ObstacleWorld] = []  # most recent first
         self.generation = 0
 
 

@@ -38,10 +38,15 @@ from hqp._checks import as_vector
 from hqp.errors import InvalidGeometryError, InvalidOptionError, StaleStateError
 
 from .distances import (
+    DEFAULT_GUESS,
+    DEFAULT_SUPPORT_GUESS,
     ZERO_VELOCITY,
     DistancePair,
+    ObstacleWorld,
+    PairArrays,
     check_max_distance,
     stack_witnesses,
+    witnesses,
 )
 from .obstacles import Obstacle, check_obstacles
 
@@ -481,74 +486,149 @@ class RobotState:
         obstacles = check_obstacles(obstacles, "distances")
         md = check_max_distance(max_distance)
         idx = self._bodies(bodies)
-        ws = self._live()
+        self._live()
         out: list[DistancePair] = []
         if len(idx) == 0 or not obstacles:
             return out
-        index = self._robot.bodies
-        req, res = ws.request, ws.result
-        snapshots = [ob._snapshot() for ob in obstacles]
-        centres_world = self._geometry_centres()
-        if math.isinf(md) and md > 0:
-            candidates = [idx.tolist()] * len(obstacles)
-        else:  # bounding spheres: centre gap minus radii is a lower bound of the distance
-            obstacle_centres = np.array([c for _, c, _ in snapshots])
-            diff = centres_world[idx][None, :, :] - obstacle_centres[:, None, :]
-            limit = (
-                index.radii[idx][None, :]
-                + np.array([ob.bounding_radius for ob in obstacles])[:, None]
-                + md
-            )
-            near = ((diff * diff).sum(axis=2) <= limit * limit) & (limit >= 0.0)
-            candidates = [idx[row].tolist() for row in near]
-        found_d: list[float] = []
-        found_g: list[int] = []
-        found_o: list[int] = []
-        triples: list[np.ndarray] = []
-        fallback: list[np.ndarray] = []
-        for o, (ob, (tf_o, centre_o, _), near_bodies) in enumerate(
-            zip(obstacles, snapshots, candidates, strict=True)
-        ):
-            shape_o = ob.shape
-            for g in near_bodies:
-                res.clear()
-                d = coal.distance(index.shapes[g], self._transform(g), shape_o, tf_o, req, res)
-                if d > md:
-                    continue
-                found_d.append(d)
-                found_g.append(g)
-                found_o.append(o)
-                # res.normal is a view into the reused result: copy it
-                triples += (res.getNearestPoint1(), res.getNearestPoint2(), np.array(res.normal))
-                fallback.append(centres_world[g] - centre_o)
-        if not found_d:
+        arrays = self._distance_arrays(obstacles, md, idx)
+        if arrays is None:
             return out
-        P, Q, N = stack_witnesses(triples, fallback)
-        rows = self._rows(index.joints[np.array(found_g, dtype=np.intp)], P, N)
-        rows.setflags(write=False)
-        for k in np.argsort(found_d, kind="stable").tolist():
-            g, o = found_g[k], found_o[k]
-            _, centre_o, twist = snapshots[o]
-            if twist.any():  # the obstacle's point moves: v + ω × (p − o)
-                v_o = twist[:3] + np.cross(twist[3:], Q[k] - centre_o)
-                v_o.setflags(write=False)
-            else:
-                v_o = ZERO_VELOCITY
+        index = self._robot.bodies
+        names, frames = index.names, index.frames
+        body_list, obstacle_list = arrays.body.tolist(), arrays.other.tolist()
+        velocities = arrays.other_velocity
+        moving = velocities.any(axis=1).tolist()
+        for i in np.argsort(arrays.distance, kind="stable").tolist():
+            g, o = body_list[i], obstacle_list[i]
             out.append(
                 DistancePair(
-                    index.names[g],
+                    names[g],
                     obstacles[o].name,
-                    found_d[k],
-                    P[k],
-                    Q[k],
-                    N[k],
-                    rows[k],
-                    index.frames[g],
+                    float(arrays.distance[i]),
+                    arrays.point[i],
+                    arrays.other_point[i],
+                    arrays.normal[i],
+                    arrays.jacobian[i],
+                    frames[g],
                     None,
-                    v_o,
+                    velocities[i] if moving[i] else ZERO_VELOCITY,
                 )
             )
         return out
+
+    def distance_arrays(
+        self,
+        obstacles: Sequence[Obstacle],
+        *,
+        max_distance: float = math.inf,
+        bodies: Iterable[str] | None = None,
+    ) -> PairArrays | None:
+        """The pairs of :meth:`distances` as arrays, for building rows (no per-pair objects).
+
+        Computed once per state and arguments. Rows are in pair order (body
+        by body, obstacles in the order given), not nearest first.
+
+        Returns:
+            A :class:`~hqp.robots.distances.PairArrays`, or ``None`` when no pair
+            is within ``max_distance``.
+
+        Raises:
+            InvalidGeometryError: An entry is not an obstacle, or ``max_distance`` is NaN.
+            UnknownFrameError: Unknown body name.
+        """
+        obstacles = check_obstacles(obstacles, "distance_arrays")
+        md = check_max_distance(max_distance)
+        key = (
+            "distance arrays",
+            tuple(map(id, obstacles)),
+            md,
+            None if bodies is None else tuple(bodies),
+        )
+        return self.memo(key, lambda: self._distance_arrays(obstacles, md, self._bodies(bodies)))
+
+    def _distance_arrays(
+        self, obstacles: Sequence[Obstacle], md: float, idx: np.ndarray
+    ) -> PairArrays | None:
+        ws = self._live()
+        if len(idx) == 0 or not obstacles:
+            return None
+        index = self._robot.bodies
+        snapshots = [ob._snapshot() for ob in obstacles]
+        m = len(obstacles)
+        world = self._world(ws, tuple(obstacles))
+        # Candidate pairs, index body * m + obstacle. Computing every pair in C++
+        # costs less than sorting them out in Python, up to PREFILTER_PAIRS; past
+        # that, bounding spheres (centre gap minus radii, a lower bound of the
+        # distance) drop the far ones first.
+        if len(idx) * m > self.PREFILTER_PAIRS and not (math.isinf(md) and md > 0):
+            centres = self._geometry_centres()[idx]
+            diff = centres[:, None, :] - np.array([c for _, c, _ in snapshots])[None, :, :]
+            limit = (
+                index.radii[idx][:, None]
+                + np.array([ob.bounding_radius for ob in obstacles])[None, :]
+                + md
+            )
+            near = ((diff * diff).sum(axis=2) <= limit * limit) & (limit >= 0.0)
+            pairs = (idx[:, None] * m + np.arange(m)[None, :])[near]
+        elif len(idx) == len(index):
+            pairs = np.arange(world.size)
+        else:
+            pairs = (idx[:, None] * m + np.arange(m)[None, :]).ravel()
+        if pairs.size == 0:
+            return None
+        world.compute(self._robot.model, ws.data, [M for M, _, _ in snapshots], pairs)
+        results = world.results
+        d_all = np.array([results[k].min_distance for k in pairs.tolist()])
+        keep = d_all <= md
+        if not keep.any():
+            return None
+        close = pairs[keep]
+        K = close.size
+        P, Q, N = np.empty((K, 3)), np.empty((K, 3)), np.empty((K, 3))
+        for i, k in enumerate(close.tolist()):
+            res = results[k]
+            P[i] = res.getNearestPoint1()
+            Q[i] = res.getNearestPoint2()
+            N[i] = res.normal
+        np.negative(N, out=N)  # coal's normal points from body (o1) to obstacle (o2)
+        body_of, obstacle_of = close // m, close % m
+
+        def fallback(bad: np.ndarray) -> list[np.ndarray]:
+            centres = self._geometry_centres()
+            return [centres[body_of[i]] - snapshots[obstacle_of[i]][1] for i in bad]
+
+        P, Q, N = witnesses(P, Q, N, fallback)
+        rows = self._rows(index.joints[body_of], P, N)
+        rows.setflags(write=False)
+        # The velocity of each obstacle's closest point: v + ω × (p − o).
+        V = np.zeros((K, 3))
+        for o, (_, centre_o, twist) in enumerate(snapshots):
+            if twist.any():
+                sel = obstacle_of == o
+                V[sel] = twist[:3] + np.cross(twist[3:], Q[sel] - centre_o)
+        V.setflags(write=False)
+        d = d_all[keep]
+        for a in (d, body_of, obstacle_of):
+            a.setflags(write=False)
+        return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V)
+
+    #: Past this many (body, obstacle) pairs, bounding spheres prefilter them.
+    PREFILTER_PAIRS = 64
+
+    #: Obstacle worlds a workspace keeps (one per obstacle list in use).
+    MAX_WORLDS = 8
+
+    def _world(self, ws: _Workspace, obstacles: tuple[Obstacle, ...]) -> ObstacleWorld:
+        """The workspace's geometry model for this obstacle list, built on first use."""
+        for i, world in enumerate(ws.worlds):
+            if world.matches(obstacles):
+                if i:
+                    ws.worlds.insert(0, ws.worlds.pop(i))
+                return world
+        world = ObstacleWorld(self._robot.collision_model, tuple(obstacles))
+        ws.worlds.insert(0, world)
+        del ws.worlds[self.MAX_WORLDS :]
+        return world
 
     def self_distances(self, *, max_distance: float = math.inf) -> list[DistancePair]:
         """Closest points of the robot's self-collision pairs.
@@ -588,6 +668,11 @@ class RobotState:
             )
             candidates = np.flatnonzero(gaps <= md).tolist()
         gm, gd = self._robot.collision_model, self._geometry()
+        requests = self._ws.self_requests
+        candidates = list(candidates)
+        for k in candidates:  # from coal's default guess, not the last query's (see ObstacleWorld)
+            requests[k].cached_gjk_guess = DEFAULT_GUESS
+            requests[k].cached_support_func_guess = DEFAULT_SUPPORT_GUESS
         found_d: list[float] = []
         found_k: list[int] = []
         triples: list[np.ndarray] = []

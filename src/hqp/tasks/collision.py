@@ -93,8 +93,12 @@ class CollisionLimit(Limit):
         raise NotImplementedError  # pragma: no cover - each subclass asks coal for its own pairs
 
     def distances(self, state: RobotState) -> NDArray[np.float64]:
-        """Distances of the close pairs (m), in :meth:`pairs` order."""
-        return np.array([p.distance for p in self.pairs(state)])
+        """Distances of the close pairs (m), in the order of the constraint's rows."""
+        return self._arrays(state)[1]
+
+    def _arrays(self, state: RobotState) -> tuple[NDArray[np.float64], ...]:
+        """``(J_d, d, n_oᵀ v_o)`` of the close pairs this tick, in some fixed order."""
+        return self._rows(self.pairs(state), state.model.nv)
 
     @staticmethod
     def _rows(
@@ -116,14 +120,14 @@ class CollisionLimit(Limit):
 
     def constraint(self, tick: Tick) -> Constraint:
         """Dampers ``J_d q̇ ≥ −ξ (d − d_s)/(d_influence − d_s) + n_oᵀ v_o``."""
-        J, d, approach = self._rows(self.pairs(tick.state), tick.state.model.nv)
+        J, d, approach = self._arrays(tick.state)
         d_s = self.d_safe + self.buffer
         lower = -self.gain * (d - d_s) / (self.d_influence - d_s) + approach
         return Constraint(J, lower, np.full(d.size, np.inf))
 
     def escape_objective(self, tick: Tick) -> Objective:
         """Escape rows ``J_d q̇ = ẋ_do + n_oᵀ v_o`` for the projector backends."""
-        J, d, approach = self._rows(self.pairs(tick.state), tick.state.model.nv)
+        J, d, approach = self._arrays(tick.state)
         return Objective(J, self.escape_speed(d) + approach)
 
     def obstacle_terms(self, tick: Tick) -> ObstacleTerms:
@@ -152,7 +156,7 @@ class CollisionLimit(Limit):
 
     def min_distance(self, state: RobotState) -> float:
         """Smallest distance of any pair this limit watches (m), inf if none is close."""
-        d = self.distances(state)
+        d = self._arrays(state)[1]
         return float(d.min()) if d.size else float("inf")
 
     def violation(self, state: RobotState) -> float:
@@ -208,6 +212,18 @@ class ObstacleLimit(CollisionLimit):
         if not self.obstacles:
             return []
         return state.distances(self.obstacles, max_distance=self.d_influence, bodies=self.bodies)
+
+    def _arrays(self, state: RobotState) -> tuple[NDArray[np.float64], ...]:
+        """``(J_d, d, n_oᵀ v_o)`` straight from the state's distance arrays (no pair objects)."""
+        arrays = (
+            state.distance_arrays(self.obstacles, max_distance=self.d_influence, bodies=self.bodies)
+            if self.obstacles
+            else None
+        )
+        if arrays is None:
+            nv = state.model.nv
+            return np.zeros((0, nv)), np.zeros(0), np.zeros(0)
+        return arrays.jacobian, arrays.distance, arrays.approach_speed
 
 
 class SelfCollisionLimit(CollisionLimit):
