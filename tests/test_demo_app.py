@@ -782,14 +782,14 @@ def test_a_stack_file_starts_as_its_own_scene_with_its_gizmo_presets_and_motions
 def test_the_skier_leans_only_to_the_skis_margin_and_with_the_swap_leans_out(make_app):
     app = make_app("skiing")
     past = []
-    for _ in range(600):  # 6 s: one and a half periods of a 0.25 rad lean
+    for _ in range(350):  # 3.5 s: two peaks of a 0.25 rad lean (4 s period)
         app.tick()
         past.append(-float(np.min(app.scene.support.slack(app.state()))))
     assert max(past) < 1e-3  # the CoM never past the margin by more than 1 mm
     ghost_app = make_app("skiing")
     ghost_app.apply_preset("inclination over stability")
     outside = []
-    for _ in range(600):
+    for _ in range(350):
         ghost_app.tick()
         outside.append(ghost_app.scene.support.violation(ghost_app.state()))
     assert max(outside) > 0.02  # it leans out by centimetres

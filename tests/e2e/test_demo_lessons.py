@@ -214,18 +214,24 @@ def test_the_lectures_other_scenes_switch_in_the_page_and_the_cspace_map_shows_t
     app = make_app("planar")
     open_demo(page, app)
     times = {}
-    for scene in ("skiing", "legged", "torque", "cspace"):
+
+    def switch(scene: str) -> None:
         t0 = time.monotonic()
         page.get_by_role("combobox", name="Scene").click()
         page.get_by_role("option", name=scene, exact=True).click()
-        wait_until(lambda scene=scene: app.scene.name == scene, 20.0, f"{scene} not switched")
+        wait_until(lambda: app.scene.name == scene, 20.0, f"{scene} not switched")
         wait_for_scene_nodes(page, [f"/hqp/{scene}/robot/visual"], timeout=60.0)
         times[scene] = time.monotonic() - t0
         wait_until(lambda: page.locator("tr.hqp-row").count() >= 2, 10.0, "no status table")
+
+    for scene in ("legged", "torque", "cspace"):
+        switch(scene)
     page.get_by_role("button", name="Plan to B").click()
     wait_until(lambda: app.scene.cspace.path is not None, 20.0, "no plan")
     wait_for_scene_nodes(page, ["/hqp/cspace/cspace_map", "/hqp/cspace/cspace_path"])
     wait_until(lambda: row_state(page, "path") in ("met", "converging"), 10.0, "path row")
+    switch("skiing")  # last: software WebGL answers slowly once the G1 is on screen
+    wait_until(lambda: row_state(page, "inclination") is not None, 10.0, "inclination row")
     print(f"\nscene switch, click to robot mounted: {times}")  # measured, not asserted
     wait_for_frames(page)
     assert app.running and not app.errors
