@@ -112,9 +112,13 @@ hqp::Fallback make_fallback(nb::object callable) {
   };
 }
 
+using Out1 = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Out2 = nb::ndarray<double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+
 nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bool warm_start,
                 nb::object fallback, int max_qp_iterations, double damping_scale,
-                double step_trust, double step_ratio, nb::object phi_dot) {
+                double step_trust, double step_ratio, nb::object phi_dot, nb::object x_out,
+                nb::object partial_out) {
   Parsed parsed = parse(levels);
   hqp::Options options;
   // One λ for every level, or one per level.
@@ -150,16 +154,35 @@ nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bo
   }
   for (double t : result.times) times.append(t);
   for (int k : result.failed) failed.append(k);
-  // One (levels × n) array rather than one array per level (each export costs).
-  using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  RowMatrix partial(static_cast<Eigen::Index>(result.partial.size()), result.x.size());
-  for (size_t k = 0; k < result.partial.size(); ++k) {
-    partial.row(static_cast<Eigen::Index>(k)) = result.partial[k].transpose();
-  }
   nb::list lambdas;
   for (double lam : result.damping) lambdas.append(lam);
-  return nb::make_tuple(nb::cast(std::move(result.x)), methods, solvers, times, failed,
-                        result.minimum_norm, nb::cast(std::move(partial)), lambdas);
+  // x and the per-level points go into the caller's arrays when given (cheaper
+  // than exporting new ones), else into new arrays; partial is one
+  // (levels × n) array either way.
+  const Eigen::Index n = result.x.size();
+  const Eigen::Index k = static_cast<Eigen::Index>(result.partial.size());
+  Out1 x_array;
+  Out2 partial_array;
+  nb::object x_obj, partial_obj;
+  if (!x_out.is_none() && nb::try_cast(x_out, x_array, false) && x_array.shape(0) == size_t(n)) {
+    Eigen::Map<Eigen::VectorXd>(x_array.data(), n) = result.x;
+    x_obj = x_out;
+  } else {
+    x_obj = nb::cast(std::move(result.x));
+  }
+  using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  if (!partial_out.is_none() && nb::try_cast(partial_out, partial_array, false) &&
+      partial_array.shape(0) == size_t(k) && partial_array.shape(1) == size_t(n)) {
+    Eigen::Map<RowMatrix> P(partial_array.data(), k, n);
+    for (Eigen::Index i = 0; i < k; ++i) P.row(i) = result.partial[size_t(i)].transpose();
+    partial_obj = partial_out;
+  } else {
+    RowMatrix P(k, n);
+    for (Eigen::Index i = 0; i < k; ++i) P.row(i) = result.partial[size_t(i)].transpose();
+    partial_obj = nb::cast(std::move(P));
+  }
+  return nb::make_tuple(x_obj, methods, solvers, times, failed, result.minimum_norm, partial_obj,
+                        lambdas);
 }
 
 }  // namespace
@@ -177,10 +200,12 @@ NB_MODULE(_cascade, m) {
            nb::arg("max_qp_iterations") = -1, nb::arg("damping_scale") = 0.0,
            nb::arg("step_trust") = std::numeric_limits<double>::infinity(),
            nb::arg("step_ratio") = std::numeric_limits<double>::infinity(),
-           nb::arg("phi_dot") = nb::none(),
+           nb::arg("phi_dot") = nb::none(), nb::arg("x_out") = nb::none(),
+           nb::arg("partial_out") = nb::none(),
            "Solve levels given as (A, b, C, lower, upper) tuples (entries may be None).\n\n"
            "Returns (x, methods, solvers, times, failed, minimum_norm, partial, damping), partial\n"
-           "as one (levels, n) array.\n"
+           "as one (levels, n) array; x_out and partial_out (float64, C order, of those\n"
+           "shapes) receive them if given.\n"
            "damping is one lambda or one per level, applied as hqp.backends.cascade does with\n"
            "DAMPING_SCALE, STEP_TRUST, STEP_RATIO = damping_scale, step_trust, step_ratio;\n"
            "phi_dot moves the final step towards phi_dot.\n"

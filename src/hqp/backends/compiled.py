@@ -138,8 +138,20 @@ def solve_cascade_compiled(
         if phi.shape != (n,) or not np.all(np.isfinite(phi)):
             raise InvalidOptionError(f"phi_dot must be a finite vector of {n} entries")
     fallback = None if fallback_solver is None else _fallback(fallback_solver)
-    x, methods, solvers, times, failed, minimum_norm, partial, used = _kernel(tuple(shape)).solve(
-        arrays, lams, warm_start, fallback, -1, _DAMPING_SCALE, _STEP_TRUST, _STEP_RATIO, phi
+    x = np.empty(n)
+    partial = np.empty((len(arrays), n))
+    _, methods, solvers, times, failed, minimum_norm, _, used = _kernel(tuple(shape)).solve(
+        arrays,
+        lams,
+        warm_start,
+        fallback,
+        -1,
+        _DAMPING_SCALE,
+        _STEP_TRUST,
+        _STEP_RATIO,
+        phi,
+        x,
+        partial,
     )
     return CascadeResult(
         x=x,
