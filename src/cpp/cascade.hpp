@@ -4,18 +4,18 @@
 // src/hqp/backends/cascade.py (solve_cascade and its helpers): same
 // null-space elimination, same closed-form step and acceptance test, same
 // rules for which rows are held below and how, same tolerances. The
-// reference's docstrings say why each rule is there; comments here say where
-// the kernel computes something differently (never what it computes).
-//
-// The one structural difference is the basis of each level's QP. The
-// reference solves it in z (x = x_p + Z z) with P = MᵀM + λ²I; the kernel
-// solves it in w = Vᵀ z, V the right singular vectors of M = A Z that the
-// closed-form step computed anyway. There the Hessian is diagonal
-// (σᵢ² + λ², then λ² on the null space of M) and the linear term is exactly
-// zero on the null space, so the proximal-point loop that handles λ = 0 is
-// not perturbed by round-off in MᵀM, and the QP solver's factorisation is a
-// diagonal one. Singular values at or below the rank floor count as zero
-// there, as they do for the step and for Z.
+// reference's docstrings say why each rule is there; the comments here say
+// mostly where, and why, the kernel computes differently:
+// - Each level's QP is solved in a basis z = T w in which its Hessian is
+//   diagonal: T = V from M = A Z's SVD (σᵢ² + λ², then λ² on M's null
+//   space), or, when a QR of M proves full rank under the same floors, from
+//   its triangular factor (then the curvature is 1, or λ² on the null space).
+//   The linear term is exactly zero on the null space, and coordinates M does
+//   not touch stay axes of T, so the proximal loop that handles λ = 0 is not
+//   perturbed by round-off.
+// - The QP solver is the kernel's own dual active-set method (active_set.hpp),
+//   warm-started from the previous call's active sets.
+// - A row of a QP's constraints, g T, is formed only when the solver needs it.
 #pragma once
 
 #include <Eigen/Dense>
