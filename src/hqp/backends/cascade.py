@@ -51,10 +51,17 @@ PARALLEL_TOL = 1e-12
 PINNED_WIDTH = 1e-9
 #: A level with inequality rows whose exact step is longer than this (in x's
 #: units: rad/s for a joint velocity, beyond any real robot's speed limits) is
-#: checked for an algorithmic singularity. Within it, limits are always exact.
+#: checked for a singularity: it takes the damped step when the exact one is
+#: :data:`STEP_RATIO` times longer.
 STEP_TRUST = 10.0
-#: ... and takes the damped step when the exact one is this many times longer.
+#: ... and so does a level whose binding rows are nearly spanned by the levels
+#: above (an algorithmic singularity), whatever the length of its exact step.
 STEP_RATIO = 4.0
+#: A limit row keeping less than this fraction of its norm in the freedom the
+#: levels above leave (``||C_i Z|| < SPANNED_RATIO ||C_i||``) is nearly spanned
+#: by them: meeting it exactly takes ~1/SPANNED_RATIO of the speed it would
+#: alone, against the higher levels' wishes.
+SPANNED_RATIO = 0.1
 #: ρ of the error-dependent damping (in the rows' rate units, m/s or rad/s):
 #: a level asking for ``||r||`` gets ``λ_k = λ ||r|| / sqrt(||r||² + ρ²)``.
 DAMPING_SCALE = 0.05
@@ -221,10 +228,12 @@ def solve_cascade(
             above, it gives up a little of that level instead of answering
             with a huge step, and the damping fades as the level converges.
             A level with inequality rows is solved exactly, unless the exact
-            step is longer than :data:`STEP_TRUST` and :data:`STEP_RATIO` times
-            the damped one (an algorithmic singularity): then the damped step
-            is taken (a limit the levels above leave room for is never traded
-            against the step size). Every level still
+            step is :data:`STEP_RATIO` times longer than the damped one and
+            either longer than :data:`STEP_TRUST` or asked by rows nearly
+            spanned by the levels above (:data:`SPANNED_RATIO`, an
+            algorithmic singularity): then the damped step is taken (a limit
+            the levels above leave room for is never traded against the step
+            size). Every level still
             holds what it reached, so priorities stay strict; λ = 0 (default)
             is the exact lexicographic optimum. A sequence gives one λ per level.
         phi_dot: ``φ̇`` (n,), the lecture's homogeneous term: among the
@@ -271,7 +280,7 @@ def solve_cascade(
                 z, used, lam = _trusted_step(
                     z, used, lams[k], functools.partial(
                         _level_qp, level, x, Z, M, rhs, inherited, solver=solver
-                    ),
+                    ), spanned=_binding_rows_spanned(level, x + Z @ z, Z),
                 )  # fmt: skip
             result.solvers.append(used)
             if z is None:
@@ -320,26 +329,48 @@ def _trusted_step(
     used: str | None,
     damping: float,
     solve: Callable[..., tuple[np.ndarray | None, str | None]],
+    *,
+    spanned: bool,
 ) -> tuple[np.ndarray, str | None, float]:
-    """The exact step of a limit level, or its damped step at an algorithmic singularity.
+    """The exact step of a limit level, or its damped step at a singularity.
 
     A limit the levels above leave room for is met exactly, never traded
-    against the step size. But one row nearly spanned by the levels above (an
-    obstacle row below a tracking task as the arm passes the ball), or several
-    nearly dependent rows with different bounds, make the exact step ~1/σ:
-    when it is longer than :data:`STEP_TRUST` and :data:`STEP_RATIO` times
-    the damped step (``damping``), the damped step is taken.
+    against the step size (a ball closing in on the arm is kept at
+    ``d_safe`` however fast the arm must move away). Two cases make the exact
+    step ~1/σ: rows nearly spanned by the levels above (``spanned``: an
+    obstacle row below a tracking task as the hand passes the ball, the
+    algorithmic singularity), or an exact step longer than
+    :data:`STEP_TRUST`; then, when the exact step is :data:`STEP_RATIO`
+    times longer than the damped step (``damping``), the damped one is taken.
 
     Returns:
         ``(z, solver, λ)`` of the step kept.
     """
-    norm = float(np.linalg.norm(z))
-    if norm <= STEP_TRUST:
+    norm = float(np.sqrt(z @ z))
+    if norm <= STEP_TRUST and not spanned:
         return z, used, 0.0
     z_damped, used_damped = solve(damping=damping)
-    if z_damped is None or norm <= STEP_RATIO * float(np.linalg.norm(z_damped)):
+    if z_damped is None or norm <= STEP_RATIO * float(np.sqrt(z_damped @ z_damped)):
         return z, used, 0.0
     return z_damped, used_damped, damping
+
+
+def _binding_rows_spanned(level: Level, x: np.ndarray, Z: np.ndarray) -> bool:
+    """Whether a row of the level binding at ``x`` is nearly spanned by the levels above.
+
+    Binding: at or outside its bounds (within :data:`VIOLATED_ROW_TOL`).
+    Spanned: ``||C_i Z|| < SPANNED_RATIO ||C_i||`` (:data:`SPANNED_RATIO`).
+    """
+    C = level.C
+    values = C @ x
+    tol = VIOLATED_ROW_TOL
+    binding = (values >= level.upper - tol) | (values <= level.lower + tol)
+    if not binding.any():
+        return False
+    rows = C[binding]
+    kept = np.einsum("ij,ij->i", rows @ Z, rows @ Z)
+    full = np.einsum("ij,ij->i", rows, rows)
+    return bool(np.any(kept < SPANNED_RATIO * SPANNED_RATIO * full))
 
 
 def _keeps_inequalities(level: Level, inherited: _Inherited, x: np.ndarray) -> bool:
