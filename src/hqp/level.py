@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -139,11 +140,13 @@ class Level:
             InvalidLevelError: A non-finite entry (naming the level and the array).
         """
         label = f"level {name!r}" if name is not None else "level"
+        # A NaN or inf entry makes the sum NaN or inf: the element-wise check
+        # runs only then (or when a finite sum overflows).
         for what, a in (("A", A), ("b", b), ("C", C)):
-            if a is not None and not np.isfinite(a).all():
+            if a is not None and not math.isfinite(a.sum()) and not np.isfinite(a).all():
                 raise InvalidLevelError(f"{label}: {what} has a non-finite entry")
         for what, a in (("lower", lower), ("upper", upper)):
-            if a is not None and np.isnan(a).any():
+            if a is not None and math.isnan(a.sum()) and np.isnan(a).any():
                 raise InvalidLevelError(f"{label}: {what} has a NaN entry")
         self = object.__new__(cls)
         object.__setattr__(self, "A", A)

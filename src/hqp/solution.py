@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -58,14 +59,15 @@ class LevelResult:
         return self.status == "satisfied"
 
 
-@dataclass(frozen=True)
 class Solution:
     """The result of :func:`hqp.solve`.
 
     Attributes:
         x: The solution vector, shape (n,). For velocity-level control this is
             the joint velocity.
-        levels: One :class:`LevelResult` per level, highest priority first.
+        levels: One :class:`LevelResult` per level, highest priority first
+            (computed on first access: a control loop that only reads ``x``
+            does not pay for residuals).
         backend: The backend used (one of :data:`hqp.BACKENDS`).
         solver: The QP solver for ``"hqp"``, else ``None``.
         solve_time: Wall time of the whole solve in seconds.
@@ -78,14 +80,40 @@ class Solution:
             the levels above left. Empty for the projector backends.
     """
 
-    x: np.ndarray
-    levels: tuple[LevelResult, ...]
-    backend: str
-    solver: str | None
-    solve_time: float
-    tolerance: float
-    notes: tuple[str, ...] = ()
-    partial: tuple[np.ndarray, ...] = ()
+    __slots__ = ("_levels", "backend", "notes", "partial", "solve_time", "solver", "tolerance", "x")
+
+    def __init__(
+        self,
+        x: np.ndarray,
+        levels: tuple[LevelResult, ...] | Callable[[], tuple[LevelResult, ...]],
+        backend: str,
+        solver: str | None,
+        solve_time: float,
+        tolerance: float,
+        notes: tuple[str, ...] = (),
+        partial: tuple[np.ndarray, ...] = (),
+    ) -> None:
+        self.x = x
+        self._levels = levels
+        self.backend = backend
+        self.solver = solver
+        self.solve_time = solve_time
+        self.tolerance = tolerance
+        self.notes = notes
+        self.partial = partial
+
+    @property
+    def levels(self) -> tuple[LevelResult, ...]:
+        """One :class:`LevelResult` per level, highest priority first."""
+        if callable(self._levels):
+            self._levels = self._levels()
+        return self._levels
+
+    def __repr__(self) -> str:
+        return (
+            f"Solution(backend={self.backend!r}, solver={self.solver!r}, n={self.x.shape[0]}, "
+            f"status={self.status!r}, solve_time={self.solve_time:.3g})"
+        )
 
     @property
     def success(self) -> bool:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -170,7 +171,8 @@ def solve(
             )
         for note in notes:
             logger.warning("hqp.solve: %s", note)
-        results = _results(
+        results = functools.partial(
+            _results,
             levels,
             cascade.x,
             tolerance,
@@ -198,7 +200,8 @@ def solve(
     elapsed = time.perf_counter() - t0
     if any(lv.n_ineq for lv in levels):
         notes.append(INEQUALITY_NOTE)
-    results = _results(
+    results = functools.partial(
+        _results,
         levels,
         x,
         tolerance,

@@ -375,7 +375,7 @@ def step(
     phi = _check_phi_dot(phi_dot, robot)
     stack.bind(robot)
     _, order = stack.snapshot()
-    state = robot.state(q)
+    state = robot._checked_state(q)
     tick = Tick(state, dt, v_prev)
     objectives: dict[str, Objective] = {}
     t0 = time.perf_counter()
@@ -499,7 +499,7 @@ class Controller:
             hqp.errors.InvalidConfigurationError: ``q`` of the wrong size or not finite.
         """
         q = self.robot.check_configuration(q)
-        state = self.robot.state(q)
+        state = self.robot._checked_state(q)
         version, order = self.stack.snapshot()
         signature = (version, self._options)
         if signature != self._current:

@@ -75,7 +75,7 @@ class PriorityGuard:
         self.max_damping_factor = max_damping_factor
         self._beta: list[float] = []
         self._mu: list[float] = []
-        self._steps: list[NDArray[np.float64] | None] = []
+        self._steps: NDArray[np.float64] | None = None  # (levels, n): last tick's Δ_k
         self._predicted: dict[str, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
         self._order: Levels | None = None
 
@@ -83,7 +83,7 @@ class PriorityGuard:
         """Forget the trust and the predictions (after a switch of order or options)."""
         self._beta = []
         self._mu = []
-        self._steps = []
+        self._steps = None
         self._predicted = {}
         self._order = None
 
@@ -107,7 +107,7 @@ class PriorityGuard:
             self._order = order
             self._beta = [1.0] * len(order)
             self._mu = [1.0] * len(order)
-            self._steps = [None] * len(order)
+            self._steps = None
             self._predicted = {}
         for j, level in enumerate(order):
             disturbed = False
@@ -124,7 +124,8 @@ class PriorityGuard:
                 # The second-order drift the lower levels' share of the step caused:
                 # ½ dt (J(q⁺) − J(q)) r, the change of the Jacobian along the
                 # motion applied to the lower levels' part r of the velocity.
-                drift = 0.5 * dt * float(np.linalg.norm((obj.A - J_last) @ lower))
+                change = (obj.A - J_last) @ lower
+                drift = 0.5 * dt * math.sqrt(float(change @ change))
                 if drift > allowed:
                     disturbed = True
             if not checked:
@@ -144,28 +145,29 @@ class PriorityGuard:
         """
         if not solution.partial:
             return solution.x
-        v = np.zeros_like(solution.x)
-        previous = np.zeros_like(solution.x)
-        for k, (s, x_k) in enumerate(zip(scales, solution.partial, strict=True)):
-            step = x_k - previous
-            self._adapt_damping(k, step)
-            v += s * step
-            previous = x_k
-        return v + scales[-1] * (solution.x - previous)
+        partial = np.array(solution.partial)
+        steps = partial.copy()
+        steps[1:] -= partial[:-1]  # Δ_k = x_k − x_{k−1}
+        v = np.array(scales) @ steps
+        v += scales[-1] * (solution.x - partial[-1])
+        self._adapt_damping(steps)
+        return v
 
-    def _adapt_damping(self, k: int, step: NDArray[np.float64]) -> None:
-        if k >= len(self._steps):
-            self._steps += [None] * (k + 1 - len(self._steps))
-            self._mu += [1.0] * (k + 1 - len(self._mu))
-        last = self._steps[k]
-        self._steps[k] = step
-        if last is None:
+    def _adapt_damping(self, steps: NDArray[np.float64]) -> None:
+        """Levenberg–Marquardt's rule on each level's step (see the module docstring)."""
+        last, self._steps = self._steps, steps
+        if len(self._mu) < len(steps):
+            self._mu += [1.0] * (len(steps) - len(self._mu))
+        if last is None or last.shape != steps.shape:
             return
-        norms = float(np.linalg.norm(step)) * float(np.linalg.norm(last))
-        if norms > 0.0 and float(step @ last) < -0.5 * norms:  # the step reversed
-            self._mu[k] = min(self.max_damping_factor, 2.0 * self._mu[k])
-        else:
-            self._mu[k] = max(1.0, self._mu[k] / 1.25)
+        dots = (steps * last).sum(axis=1)
+        norms = np.sqrt((steps * steps).sum(axis=1) * (last * last).sum(axis=1))
+        reversed_ = ((norms > 0.0) & (dots < -0.5 * norms)).tolist()
+        for k, flipped in enumerate(reversed_):
+            if flipped:
+                self._mu[k] = min(self.max_damping_factor, 2.0 * self._mu[k])
+            else:
+                self._mu[k] = max(1.0, self._mu[k] / 1.25)
 
     def record(
         self,
@@ -186,9 +188,12 @@ class PriorityGuard:
                 obj = objectives.get(task.name)
                 if obj is None or not isinstance(task, Task) or task.kind != "goal":
                     continue
-                xd = task.feedforward(state)
-                e = (obj.b - (0.0 if xd is None else xd)) / task.gain
-                norm = float(np.linalg.norm(e))
+                if obj.error is not None:
+                    e = obj.error
+                else:
+                    xd = task.feedforward(state)
+                    e = (obj.b - (0.0 if xd is None else xd)) / task.gain
+                norm = math.sqrt(float(e @ e))
                 # Below the floor a goal counts as met, whatever moves below it.
                 allowed = math.inf if norm <= self.floor else self.share * task.gain * dt * norm
                 self._predicted[task.name] = (obj.A, lower, allowed)

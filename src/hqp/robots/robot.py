@@ -630,7 +630,10 @@ class Robot:
                 names ``nq``), non-finite entries or a non-unit base quaternion;
                 nothing is computed and the previous state stays valid.
         """
-        q = self.check_configuration(q)
+        return self._checked_state(self.check_configuration(q))
+
+    def _checked_state(self, q: np.ndarray) -> RobotState:
+        """:meth:`state` of a ``q`` :meth:`check_configuration` returned (not checked again)."""
         ws = self._workspace
         ws.generation += 1
         model, data = self._model, ws.data

@@ -538,13 +538,20 @@ class RobotState:
         """
         obstacles = check_obstacles(obstacles, "distance_arrays")
         md = check_max_distance(max_distance)
-        key = (
-            "distance arrays",
-            tuple(map(id, obstacles)),
-            md,
-            None if bodies is None else tuple(bodies),
-        )
-        return self.memo(key, lambda: self._distance_arrays(obstacles, md, self._bodies(bodies)))
+        return self._memo_distance_arrays(obstacles, md, None if bodies is None else tuple(bodies))
+
+    def _memo_distance_arrays(
+        self, obstacles: tuple[Obstacle, ...], md: float, bodies: tuple[str, ...] | None
+    ) -> PairArrays | None:
+        """:meth:`distance_arrays` of checked arguments (a limit's own), once per state."""
+        key = ("distance arrays", *map(id, obstacles), md, bodies)
+        memo = self._memo
+        self._live()
+        try:
+            return memo[key]
+        except KeyError:
+            value = memo[key] = self._distance_arrays(obstacles, md, self._bodies(bodies))
+            return value
 
     def _distance_arrays(
         self, obstacles: Sequence[Obstacle], md: float, idx: np.ndarray
@@ -578,18 +585,19 @@ class RobotState:
             return None
         world.compute(self._robot.model, ws.data, [M for M, _, _ in snapshots], pairs)
         results = world.results
-        d_all = np.array([results[k].min_distance for k in pairs.tolist()])
+        computed = [results[k] for k in pairs.tolist()]
+        d_all = np.array([res.min_distance for res in computed])
         keep = d_all <= md
         if not keep.any():
             return None
         close = pairs[keep]
         K = close.size
-        P, Q, N = np.empty((K, 3)), np.empty((K, 3)), np.empty((K, 3))
-        for i, k in enumerate(close.tolist()):
-            res = results[k]
-            P[i] = res.getNearestPoint1()
-            Q[i] = res.getNearestPoint2()
-            N[i] = res.normal
+        if K < len(computed):
+            computed = [computed[i] for i in np.flatnonzero(keep).tolist()]
+        # One array per quantity from a list (a row-by-row copy costs more).
+        P = np.array([res.getNearestPoint1() for res in computed])
+        Q = np.array([res.getNearestPoint2() for res in computed])
+        N = np.array([res.normal for res in computed])
         np.negative(N, out=N)  # coal's normal points from body (o1) to obstacle (o2)
         body_of, obstacle_of = close // m, close % m
 

@@ -215,8 +215,9 @@ class ObstacleLimit(CollisionLimit):
 
     def _arrays(self, state: RobotState) -> tuple[NDArray[np.float64], ...]:
         """``(J_d, d, n_oᵀ v_o)`` straight from the state's distance arrays (no pair objects)."""
+        # The obstacles were checked by set_obstacles, d_influence by the constructor.
         arrays = (
-            state.distance_arrays(self.obstacles, max_distance=self.d_influence, bodies=self.bodies)
+            state._memo_distance_arrays(self.obstacles, self.d_influence, self.bodies)
             if self.obstacles
             else None
         )

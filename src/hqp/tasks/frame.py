@@ -177,6 +177,8 @@ class FrameTask(Task):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Error and Jacobian of the selected axes (see the class docstring)."""
         e, J = self._full(state)
+        if self.mask.all():  # every axis: no copies
+            return np.asarray(e), J
         return np.asarray(e)[self.mask], J[self.mask]
 
     def error(self, state: RobotState) -> NDArray[np.float64]:

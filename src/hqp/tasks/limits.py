@@ -115,10 +115,16 @@ class JointLimit(Limit):
             previous_velocity: The velocity (nv,) of the previous period (zero if ``None``).
         """
         dt = positive(dt, "dt")
+        return self._bounds(state.q, dt, previous_velocity)
+
+    def _bounds(
+        self, q_full: NDArray[np.float64], dt: float, previous_velocity: ArrayLike | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`bounds` at ``q_full`` for a checked ``dt`` (a tick's)."""
         rate = 1.0 / dt if self.gain is None else self.gain
         lo_pos = np.full(self._iv.size, -np.inf)
         hi_pos = np.full(self._iv.size, np.inf)
-        q = state.q[self._iq]
+        q = q_full[self._iq]
         lo_pos[self._bounded] = rate * (self._lo - q)
         hi_pos[self._bounded] = rate * (self._hi - q)
         if self.acceleration is not None:
@@ -163,7 +169,7 @@ class JointLimit(Limit):
 
     def constraint(self, tick: Tick) -> Constraint:
         """Rows ``lower ≤ q̇_i ≤ upper`` (see the class docstring)."""
-        lower, upper = self.bounds(tick.state, dt=tick.dt, previous_velocity=tick.previous_velocity)
+        lower, upper = self._bounds(tick.state.q, tick.dt, tick.previous_velocity)
         return Constraint(self._S, lower, upper)
 
     def violation(self, state: RobotState) -> float:
