@@ -117,8 +117,8 @@ using Out2 = nb::ndarray<double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 
 nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bool warm_start,
                 nb::object fallback, int max_qp_iterations, double damping_scale,
-                double step_trust, double step_ratio, nb::object phi_dot, nb::object x_out,
-                nb::object partial_out) {
+                double step_trust, double step_ratio, double spanned_ratio,
+                nb::object phi_dot, nb::object x_out, nb::object partial_out) {
   Parsed parsed = parse(levels);
   hqp::Options options;
   // One λ for every level, or one per level.
@@ -131,6 +131,7 @@ nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bo
   options.damping_scale = damping_scale;
   options.step_trust = step_trust;
   options.step_ratio = step_ratio;
+  options.spanned_ratio = spanned_ratio;
   if (!phi_dot.is_none()) {
     Array1 phi;
     if (!take(phi_dot, phi)) throw nb::type_error("phi_dot must be a 1-D float array");
@@ -200,6 +201,7 @@ NB_MODULE(_cascade, m) {
            nb::arg("max_qp_iterations") = -1, nb::arg("damping_scale") = 0.0,
            nb::arg("step_trust") = std::numeric_limits<double>::infinity(),
            nb::arg("step_ratio") = std::numeric_limits<double>::infinity(),
+           nb::arg("spanned_ratio") = 0.0,
            nb::arg("phi_dot") = nb::none(), nb::arg("x_out") = nb::none(),
            nb::arg("partial_out") = nb::none(),
            "Solve levels given as (A, b, C, lower, upper) tuples (entries may be None).\n\n"
@@ -207,7 +209,8 @@ NB_MODULE(_cascade, m) {
            "as one (levels, n) array; x_out and partial_out (float64, C order, of those\n"
            "shapes) receive them if given.\n"
            "damping is one lambda or one per level, applied as hqp.backends.cascade does with\n"
-           "DAMPING_SCALE, STEP_TRUST, STEP_RATIO = damping_scale, step_trust, step_ratio;\n"
+           "DAMPING_SCALE, STEP_TRUST, STEP_RATIO, SPANNED_RATIO = damping_scale, step_trust,\n"
+           "step_ratio, spanned_ratio;\n"
            "phi_dot moves the final step towards phi_dot.\n"
            "fallback, if given, is\n"
            "called as fallback(P, q, G, h, A, b) -> (y | None, solver name | None) for a QP\n"

@@ -133,8 +133,9 @@ std::string validate(const std::vector<LevelInput>& levels, const Options& optio
     }
   }
   if (!std::isfinite(options.damping_scale) || options.damping_scale < 0.0 ||
-      !(options.step_trust >= 0.0) || !(options.step_ratio >= 0.0)) {
-    return "damping_scale must be finite and >= 0, step_trust and step_ratio >= 0";
+      !(options.step_trust >= 0.0) || !(options.step_ratio >= 0.0) ||
+      !(options.spanned_ratio >= 0.0)) {
+    return "damping_scale must be finite and >= 0, step_trust, step_ratio, spanned_ratio >= 0";
   }
   if (levels.empty()) return "the hierarchy has no levels";
   Index n = -1;
@@ -399,9 +400,10 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
       const double raw = options.damping[k];
       if (solved && level.C && raw > 0.0) {
         // cascade._trusted_step: a limit level is solved exactly unless that
-        // takes a step far longer than the damped one (algorithmic singularity).
+        // takes a step far longer than the damped one, where it is already long
+        // or its binding rows are nearly spanned above (a singularity).
         const double norm = w.z.norm();
-        if (norm > options.step_trust) {
+        if (norm > options.step_trust || binding_rows_spanned(level, w)) {
           w.z_exact = w.z;
           std::string exact_solver = solver;
           objective(w, raw);
@@ -503,6 +505,23 @@ double Cascade::level_damping(double lam, const LevelInput& level, const LevelWo
   const double rho = options_->damping_scale;
   if (rho == 0.0) return r > 0.0 ? lam : 0.0;  // constant λ
   return lam * r / std::sqrt(r * r + rho * rho);
+}
+
+bool Cascade::binding_rows_spanned(const LevelInput& level, LevelWork& w) {
+  const double ratio = options_->spanned_ratio;
+  if (!(ratio > 0.0) || !level.C) return false;
+  w.xt = x_;
+  w.xt.noalias() += Z_ * w.z;
+  w.values.noalias() = *level.C * w.xt;
+  for (Index i = 0; i < level.C->rows(); ++i) {
+    const bool binding = w.values[i] >= (*level.upper)[i] - VIOLATED_ROW_TOL ||
+                         w.values[i] <= (*level.lower)[i] + VIOLATED_ROW_TOL;
+    if (!binding) continue;
+    const double full = level.C->row(i).squaredNorm();
+    const double kept = Z_identity_ ? full : (level.C->row(i) * Z_).squaredNorm();
+    if (kept < ratio * ratio * full) return true;
+  }
+  return false;
 }
 
 void Cascade::objective(LevelWork& w, double lam) {

@@ -67,12 +67,15 @@ struct Options {
   //!   λ ||r|| / sqrt(||r||² + ρ²), r = b − A x (cascade.level_damping),
   //!   ρ = damping_scale (cascade.DAMPING_SCALE; 0: by λ itself);
   //! - a level with inequality rows is solved exactly, unless its QP's exact
-  //!   step is longer than step_trust and step_ratio times the step of the
-  //!   same QP damped by λ (cascade._trusted_step): then the damped step.
+  //!   step is step_ratio times longer than the step of the same QP damped
+  //!   by λ and either longer than step_trust or asked by binding rows that
+  //!   keep less than spanned_ratio of their norm in the freedom left
+  //!   (cascade._trusted_step): then the damped step.
   std::vector<double> damping;
   double damping_scale = 0.0;
   double step_trust = std::numeric_limits<double>::infinity();
   double step_ratio = std::numeric_limits<double>::infinity();
+  double spanned_ratio = 0.0;
   //! The homogeneous term φ̇: the final step moves to the optimum nearest it
   //! (empty: the minimum-norm optimum).
   Eigen::VectorXd phi_dot;
@@ -180,6 +183,8 @@ class Cascade {
                 const Fallback& fallback, std::string& solver,
                 std::vector<int64_t>& warm_keys);
   bool minimum_norm(const Options& options, const Fallback& fallback);
+  // cascade._binding_rows_spanned: a row binding at x + Z z nearly spanned above.
+  bool binding_rows_spanned(const LevelInput& level, LevelWork& w);
   // cascade.level_damping: λ_k of an equality level's step.
   double level_damping(double lam, const LevelInput& level, const LevelWork& w) const;
   // Z ← Z N (N: an orthonormal null-space basis in the current z coordinates).

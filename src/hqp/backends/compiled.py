@@ -6,8 +6,8 @@ implementation: the numpy code says what is computed and why, and the kernel
 (``src/cpp/cascade.cpp``) follows it step for step with the same tolerances:
 null-space elimination ``x = x_p + Z z``, the closed-form (damped)
 least-squares step, its acceptance test, the damping of each level (the
-reference's rules, with its ``DAMPING_SCALE``, ``STEP_TRUST`` and
-``STEP_RATIO``), which inequality rows are
+reference's rules, with its ``DAMPING_SCALE``, ``STEP_TRUST``, ``STEP_RATIO``
+and ``SPANNED_RATIO``), which inequality rows are
 held below as equalities and which are inherited (normalised, parallel rows
 merged, bounds widened to contain ``x``), the round-off zeroing of projected
 rows, and the final step to the optimum nearest ``φ̇`` (the minimum-norm one
@@ -75,6 +75,7 @@ MAX_CACHED_SHAPES = 32
 _DAMPING_SCALE = float(getattr(_reference, "DAMPING_SCALE", 0.0))
 _STEP_TRUST = float(getattr(_reference, "STEP_TRUST", math.inf))
 _STEP_RATIO = float(getattr(_reference, "STEP_RATIO", math.inf))
+_SPANNED_RATIO = float(getattr(_reference, "SPANNED_RATIO", 0.0))
 
 _kernels: OrderedDict[tuple, _cascade.Kernel] = OrderedDict()
 _kernels_lock = threading.Lock()
@@ -149,6 +150,7 @@ def solve_cascade_compiled(
         _DAMPING_SCALE,
         _STEP_TRUST,
         _STEP_RATIO,
+        _SPANNED_RATIO,
         phi,
         x,
         partial,
