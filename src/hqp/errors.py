@@ -3,10 +3,12 @@
 ``except hqp.HQPError`` catches all of them. Bad input (a malformed array, an
 unknown name, an option out of range) raises a subclass of both
 :class:`HQPError` and :class:`ValueError`, so ``except ValueError`` catches
-those too; the subclasses let a planning pipeline tell the cases apart. Two
+those too; the subclasses let a planning pipeline tell the cases apart. Three
 errors are not about input values: :class:`StaleStateError` (a programming
-error, also a :class:`RuntimeError`) and :class:`RobotDataNotFoundError` (a
-missing file, also a :class:`FileNotFoundError`).
+error, also a :class:`RuntimeError`), :class:`NonFiniteResultError` (a
+computation that went wrong, also a :class:`RuntimeError`) and
+:class:`RobotDataNotFoundError` (a missing file, also a
+:class:`FileNotFoundError`).
 
 A failed input check never changes the object it was given to: the old value
 stays in force.
@@ -26,6 +28,7 @@ __all__ = [
     "InvalidOptionError",
     "InvalidStackFileError",
     "InvalidTargetError",
+    "NonFiniteResultError",
     "RobotDataNotFoundError",
     "StaleStateError",
     "UnknownBackendError",
@@ -107,6 +110,14 @@ class InvalidGeometryError(InvalidInputError):
 
 class RobotDataNotFoundError(HQPError, FileNotFoundError):
     """The ``example-robot-data`` files, or a URDF/SRDF/mesh file, cannot be found."""
+
+
+class NonFiniteResultError(HQPError, RuntimeError):
+    """A computation meant to be finite was not (a backend's velocity).
+
+    A :class:`~hqp.control.Controller` brakes instead by default
+    (``ControlOptions.on_fault``); with ``on_fault="raise"`` it raises this.
+    """
 
 
 class StaleStateError(HQPError, RuntimeError):
