@@ -12,31 +12,44 @@ Two entry points:
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from hqp._checks import in_interval, non_negative, positive
-from hqp.errors import InvalidOptionError, UnknownBackendError
+from hqp.errors import InvalidOptionError, NonFiniteResultError, UnknownBackendError
 from hqp.formulas import OBSTACLE_FORMULAS, ObstacleTerms, obstacle_velocity, transition_lambda
 from hqp.linalg import nullspace_projector, pinv
 from hqp.qp import check_solver
 from hqp.robots import Robot, RobotState
 from hqp.solution import Solution
 from hqp.solve import BACKENDS, KERNELS, solve
-from hqp.tasks import Limit, Objective, Stack, Task, Tick
+from hqp.tasks import JointLimit, Limit, Objective, Stack, Task, Tick
 from hqp.tasks.stack import Levels
 
 from .guard import PriorityGuard
 from .levels import build_level, build_levels
 
-__all__ = ["DEFAULT_CONTROL_DAMPING", "ControlOptions", "Controller", "StepResult", "step"]
+__all__ = [
+    "DEFAULT_CONTROL_DAMPING",
+    "FAULT_POLICIES",
+    "ControlOptions",
+    "Controller",
+    "StepResult",
+    "step",
+]
+
+logger = logging.getLogger("hqp")
+
+#: What a step does when computing its velocity fails (see :attr:`ControlOptions.on_fault`).
+FAULT_POLICIES: tuple[str, ...] = ("brake", "raise")
 
 #: Damping λ of each backend when :attr:`ControlOptions.damping` is ``None``.
 #: For ``"hqp"`` it keeps the joint velocity bounded near algorithmic
@@ -89,6 +102,17 @@ class ControlOptions:
             previous tick's step disturbed at second order (strict priority
             in discrete time, :mod:`hqp.control.guard`). No effect on
             :func:`step`, which keeps no state.
+        on_fault: What a step does when its velocity cannot be computed (an
+            entry's rows raise or are not finite, a backend raises or returns
+            a non-finite velocity): ``"brake"`` (default) commands the
+            previous velocity slowed by one tick of the stack's declared
+            acceleration limits (:class:`~hqp.tasks.JointLimit`
+            ``acceleration``; zero velocity where none is declared), reports
+            the fault in :attr:`StepResult.fault` and logs it to ``"hqp"``
+            once per episode, and resumes as soon as a tick computes again;
+            ``"raise"`` re-raises (for debugging). A level a solver cannot
+            meet is not a fault: it is solved as well as it can be and
+            reported in the :class:`~hqp.Solution`.
     """
 
     backend: str = "hqp"
@@ -101,6 +125,7 @@ class ControlOptions:
     n: float = 2.0
     kernel: str = "auto"
     priority_guard: bool = True
+    on_fault: Literal["brake", "raise"] = "brake"
 
     def validated(self) -> ControlOptions:
         """Self, after checking every field (raises :class:`hqp.InvalidOptionError`)."""
@@ -126,6 +151,10 @@ class ControlOptions:
         if self.kernel not in KERNELS:
             raise InvalidOptionError(
                 f"unknown kernel {self.kernel!r}; choose one of {list(KERNELS)}"
+            )
+        if self.on_fault not in FAULT_POLICIES:
+            raise InvalidOptionError(
+                f"unknown on_fault {self.on_fault!r}; choose one of {list(FAULT_POLICIES)}"
             )
         if self.damping is not None:
             non_negative(self.damping, "damping")
@@ -158,6 +187,9 @@ class StepResult:
         solve_time: Wall time of the step's solve(s) in seconds.
         blend: Progress of a switch in [0, 1] (1: none under way).
         order: Entry names per level used by this step (active entries only).
+        fault: ``None``, or why this step's velocity could not be computed
+            and the step braked instead (``ControlOptions.on_fault``); the
+            solution is then ``None``.
     """
 
     q: NDArray[np.float64]
@@ -168,6 +200,7 @@ class StepResult:
     solve_time: float
     blend: float = 1.0
     order: tuple[tuple[str, ...], ...] = field(default=())
+    fault: str | None = None
 
 
 def _velocity(
@@ -325,6 +358,29 @@ def _report(
     return errors, d_min
 
 
+def _brake(order: Levels, robot: Robot, v_prev: NDArray[np.float64] | None, dt: float):
+    """The previous velocity slowed by one tick of the declared acceleration limits.
+
+    Joints no :class:`~hqp.tasks.JointLimit` of ``order`` gives an
+    acceleration limit stop at once (zero velocity).
+    """
+    if v_prev is None:
+        return np.zeros(robot.nv)
+    step = np.zeros(robot.nv)  # the largest change allowed this tick, per joint
+    for level in order:
+        for item in level:
+            if isinstance(item, JointLimit) and item.acceleration is not None:
+                idx = item.velocity_indices
+                step[idx] = np.maximum(step[idx], item.acceleration * dt)
+    return np.where(step > 0.0, v_prev - np.clip(v_prev, -step, step), 0.0)
+
+
+def _describe_fault(error: BaseException | None, backend: str) -> str:
+    if error is None:
+        return f"backend {backend!r} returned a non-finite joint velocity"
+    return f"{type(error).__name__}: {error}"
+
+
 def _integrate(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], dt: float):
     """``q ⊕ v dt`` (``pinocchio.integrate``) for a checked ``q`` and a solver's ``v``."""
     return np.asarray(pin.integrate(robot.model, q, v * dt), dtype=float)
@@ -379,9 +435,30 @@ def step(
     tick = Tick(state, dt, v_prev)
     objectives: dict[str, Objective] = {}
     t0 = time.perf_counter()
-    v, solution = _velocity(order, tick, opts, objectives, phi_dot=phi)
+    fault: str | None = None
+    try:
+        v, solution = _velocity(order, tick, opts, objectives, phi_dot=phi)
+    except Exception as error:
+        if opts.on_fault == "raise":
+            raise
+        v, solution, fault = None, None, _describe_fault(error, opts.backend)
+        logger.warning("hqp.control.step: %s; braking", fault, exc_info=error)
+    else:
+        if not np.isfinite(v).all():
+            fault = _describe_fault(None, opts.backend)
+            if opts.on_fault == "raise":
+                raise NonFiniteResultError(fault)
+            v, solution = None, None
+            logger.warning("hqp.control.step: %s; braking", fault)
     solve_time = time.perf_counter() - t0
-    errors, d_min = _report(order, state, objectives)
+    if v is None:
+        v = _brake(order, robot, v_prev, dt)
+    try:
+        errors, d_min = _report(order, state, objectives)
+    except Exception:
+        if fault is None:
+            raise
+        errors, d_min = {}, math.nan
     return StepResult(
         q=_integrate(robot, q, v, dt),
         v=v,
@@ -390,6 +467,7 @@ def step(
         min_distance=d_min,
         solve_time=solve_time,
         order=_order_names(order),
+        fault=fault,
     )
 
 
@@ -453,6 +531,7 @@ class Controller:
         self._v = np.zeros(robot.nv)
         self._started = False
         self._guard = PriorityGuard()
+        self._fault_ticks = 0
 
     @property
     def options(self) -> ControlOptions:
@@ -486,6 +565,45 @@ class Controller:
         self._previous = None
         self._guard.reset()
 
+    def _command(
+        self, order: Levels, tick: Tick, objectives: dict[str, Objective]
+    ) -> tuple[NDArray[np.float64], Solution | None, float]:
+        """``(v, solution, blend)`` of this tick: the solve, the guard and any blend."""
+        options = self._options
+        guarded = (
+            options.priority_guard
+            and options.backend == "hqp"
+            and options.obstacle_formula is None
+            and self._previous is None
+        )
+        factors = self._guard.damping_factors if guarded else ()
+        v, solution = _velocity(order, tick, options, objectives, factors, self._phi_dot)
+        if guarded and solution is not None:
+            scales = self._guard.scales(order, objectives, self.dt)
+            v = self._guard.velocity(solution, scales)
+        s = 1.0
+        if self._previous is not None:
+            self._blend_elapsed += self.dt
+            s = min(1.0, self._blend_elapsed / self.blend_time)
+            if s >= 1.0:
+                self._previous = None
+            else:
+                v_old, _ = _velocity(
+                    self._previous[0], tick, self._previous[1], phi_dot=self._phi_dot
+                )
+                w = 0.5 - 0.5 * math.cos(math.pi * s)  # raised cosine: zero slope at both ends
+                v = (1 - w) * v_old + w * v
+        if guarded:
+            self._guard.record(order, tick.state, objectives, solution, v, self.dt)
+        else:
+            self._guard.reset()
+        return v, solution, s
+
+    @property
+    def faulty_ticks(self) -> int:
+        """Ticks in a row, up to the last one, whose velocity could not be computed."""
+        return self._fault_ticks
+
     def levels(self, state: RobotState, order: Levels | None = None, *, projector: bool = False):
         """The :class:`hqp.Level` list of ``order`` (default: the active levels) at ``state``."""
         order = self.stack.snapshot()[1] if order is None else order
@@ -510,40 +628,31 @@ class Controller:
             self._current_order = order
             self._guard.reset()
 
-        tick = Tick(state, self.dt, self._v if self._started else None)
-        options = self._options
-        guarded = (
-            options.priority_guard
-            and options.backend == "hqp"
-            and options.obstacle_formula is None
-            and self._previous is None
-        )
+        v_prev = self._v if self._started else None
+        tick = Tick(state, self.dt, v_prev)
         objectives: dict[str, Objective] = {}
         t0 = time.perf_counter()
-        factors = self._guard.damping_factors if guarded else ()
-        v, solution = _velocity(order, tick, options, objectives, factors, self._phi_dot)
-        if guarded and solution is not None:
-            scales = self._guard.scales(order, objectives, self.dt)
-            v = self._guard.velocity(solution, scales)
-        s = 1.0
-        if self._previous is not None:
-            self._blend_elapsed += self.dt
-            s = min(1.0, self._blend_elapsed / self.blend_time)
-            if s >= 1.0:
-                self._previous = None
-            else:
-                v_old, _ = _velocity(
-                    self._previous[0], tick, self._previous[1], phi_dot=self._phi_dot
-                )
-                w = 0.5 - 0.5 * math.cos(math.pi * s)  # raised cosine: zero slope at both ends
-                v = (1 - w) * v_old + w * v
+        v, solution, blend, fault, error = self._guarded_command(order, tick, objectives)
         solve_time = time.perf_counter() - t0
-        if guarded:
-            self._guard.record(order, state, objectives, solution, v, self.dt)
+        if fault is None:
+            if self._fault_ticks:
+                logger.warning(
+                    "hqp.Controller: recovered after %d faulty tick(s)", self._fault_ticks
+                )
+                self._fault_ticks = 0
+            errors, d_min = _report(order, state, objectives)
         else:
+            v = _brake(order, self.robot, v_prev, self.dt)
             self._guard.reset()
-
-        errors, d_min = _report(order, state, objectives)
+            self._fault_ticks += 1
+            if self._fault_ticks == 1:
+                logger.warning(
+                    "hqp.Controller: %s; braking until a tick computes again", fault, exc_info=error
+                )
+            try:
+                errors, d_min = _report(order, state, objectives)
+            except Exception:  # the fault may be in the entries themselves
+                errors, d_min = {}, math.nan
         self._v = v
         self._started = True
         return StepResult(
@@ -553,6 +662,23 @@ class Controller:
             errors=errors,
             min_distance=d_min,
             solve_time=solve_time,
-            blend=s,
+            blend=blend,
             order=_order_names(order),
+            fault=fault,
         )
+
+    def _guarded_command(self, order: Levels, tick: Tick, objectives: dict[str, Objective]):
+        """:meth:`_command`, or ``(None, None, 1, fault, error)`` when it fails (``on_fault``)."""
+        policy = self._options.on_fault
+        try:
+            v, solution, blend = self._command(order, tick, objectives)
+        except Exception as error:
+            if policy == "raise":
+                raise
+            return None, None, 1.0, _describe_fault(error, self._options.backend), error
+        if not np.isfinite(v).all():
+            fault = _describe_fault(None, self._options.backend)
+            if policy == "raise":
+                raise NonFiniteResultError(fault)
+            return None, None, blend, fault, None
+        return v, solution, blend, None, None
