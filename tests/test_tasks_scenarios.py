@@ -177,14 +177,15 @@ def test_a_priority_switch_is_blended_so_the_joint_velocity_does_not_jump():
     def largest_jump_after_the_switch(blend_time, switch=150):
         run = scenarios.get("priority_switch").run(blend_time=blend_time, switch=switch)
         jumps = run.trace.series["jump"]
-        assert run.metrics["jump_after_switch_max"] == max(jumps[switch : switch + 60])
-        return max(jumps[switch : switch + 60])
+        window = round(blend_time / 0.01) + 5  # the blend and 5 ticks after it
+        assert run.metrics["jump_after_switch_max"] == max(jumps[switch : switch + window])
+        return max(jumps[switch : switch + window])
 
     hard = largest_jump_after_the_switch(0.0)
     blended = largest_jump_after_the_switch(0.3)
     assert hard > 4.0  # rad/s from one tick to the next
-    assert blended < 0.5 * hard
-    assert blended < 2.0
+    assert blended < 0.2 * hard
+    assert blended < 0.5
 
 
 def test_the_humanoid_keeps_its_com_over_the_feet_while_a_hand_reaches_too_far():
