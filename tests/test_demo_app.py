@@ -464,7 +464,9 @@ def test_the_priority_rows_move_a_task_up_and_the_switch_is_blended_over_0_3_s(m
 def test_each_priority_row_shows_met_or_gave_way_with_the_error(make_app):
     app = make_app("planar")
     app.set_target(0, beside_the_obstacle(app))
-    run(app, 300)
+    run(app, 299)
+    app.readout_period = 0.0  # readouts every ~0.1 s of wall time: make the last tick's current
+    app.tick()
     rows = {row.label.split(". ", 1)[1].split(" ")[0]: row.label for row in app.panel.rows}
     assert rows["obstacles"].endswith("✓")
     error = app.last.errors["tracking"]

@@ -114,7 +114,7 @@ def test_a_failing_qp_solver_does_not_crash_the_loop_and_is_reported(monkeypatch
         hqp.Level(C=np.eye(3), lower=-0.5, upper=0.5, name="limits"),  # violated by ee
         hqp.Level(A=[[0.0, 1.0, 0.0]], b=[0.5], name="posture"),
     ]
-    sol = hqp.solve(levels)
+    sol = hqp.solve(levels, kernel="python")  # the compiled kernel: tests/test_kernel.py
     assert not sol.success
     assert sol.status == "solver_failure"
     assert sol.level("limits").status == "solver_failure"
