@@ -519,7 +519,9 @@ def _growth_text(g: dict, unit: str) -> str:
     )
 
 
-def _plot(path: Path, lv: list[Scene], ob: list[Scene], g_lv: dict, g_ob: dict, stamp: str):
+def _plot(
+    path: Path, lv: list[Scene], ob: list[Scene], g_lv: dict, g_ob: dict, pink: float, stamp: str
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -550,7 +552,9 @@ def _plot(path: Path, lv: list[Scene], ob: list[Scene], g_lv: dict, g_ob: dict, 
         ax.set_title(title, fontsize=10)
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="upper left")
+    axes[1].axhline(pink, color="tab:red", lw=1, ls=":", label="Pink frame + posture")
+    axes[0].legend(fontsize=8, loc="lower right")
+    axes[1].legend(fontsize=8, loc="lower right")
     fig.suptitle(f"hqp control tick, compiled kernel ({stamp})", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -561,7 +565,7 @@ def _plot(path: Path, lv: list[Scene], ob: list[Scene], g_lv: dict, g_ob: dict, 
 # --------------------------------------------------------------------------- main
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ticks", type=int, default=1000, help="timed ticks per scene")
+    parser.add_argument("--ticks", type=int, default=2000, help="timed ticks per scene")
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds")
     parser.add_argument("--quick", action="store_true", help="a short smoke run (100 ticks)")
     parser.add_argument("--plot", type=Path, help="write the scaling figure (PNG) here")
@@ -770,7 +774,7 @@ def main() -> None:
     show("Issue-8 targets (compiled kernel)", ["target", "measured", "holds"], rows)
 
     if args.plot is not None:
-        _plot(args.plot, lv, ob, g_lv, g_ob, f"{started:%Y-%m-%d}")
+        _plot(args.plot, lv, ob, g_lv, g_ob, pink, f"{started:%Y-%m-%d}")
         print(f"\nwrote {args.plot}")
     print(f"\ntotal {time.perf_counter() - t_start:.0f} s")
 
