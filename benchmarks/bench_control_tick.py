@@ -396,7 +396,7 @@ class PlacoScene:
             self.python = None
             return
         self.times += result["times"]
-        self.errors.append(result["position_error"])
+        self.errors += result["position_errors"]
         self.version = f"PlaCo {result['placo']} (Pinocchio {result['pinocchio']})"
 
     @property
@@ -430,7 +430,8 @@ def _placo_python(venv: Path, spec: str) -> tuple[Path | None, str]:
         subprocess.run(check, check=True, capture_output=True, text=True, timeout=120)
     except subprocess.CalledProcessError as exc:
         tail = (exc.stderr or exc.stdout or "").strip().splitlines()[-3:]
-        return None, f"{' '.join(exc.cmd[:4])} ... failed: {' / '.join(tail)}"
+        why = " / ".join(tail)
+        return None, f"{' '.join(exc.cmd[:4])} ... failed: {why[-300:]}"
     except (subprocess.SubprocessError, OSError) as exc:
         return None, f"could not set up {venv}: {exc}"
     return python, ""

@@ -2,10 +2,14 @@
 
 PlaCo pins its own Pinocchio, so this script imports neither hqp nor the dev
 environment's packages: it reads one JSON object from its first argument
-(``urdf``, ``frame``, ``q0`` as ``{joint: value}``, ``locked``
-joints, ``ticks``, ``warmup``, ``dt``, ``radius``, ``period``) and prints one
-JSON object on stdout: ``times`` (s per tick), ``placo`` (its version) and
-``pinocchio`` (the one PlaCo brought).
+(``urdf``, ``frame``, ``q0`` as ``{joint: value}``, ``locked`` joints, ``ticks``,
+``warmup``, ``dt``, ``radius``, ``period``) and prints one JSON object on stdout:
+``times`` (s per tick), ``position_errors`` (m, every 20th tick, untimed),
+``placo`` (its version) and ``pinocchio`` (the one PlaCo brought).
+
+PlaCo's tasks have no gain: each solve asks for the whole remaining error at once
+(Pink's and hqp's ticks correct 5 % of it per 10 ms tick), so PlaCo tracks closer;
+the work per tick (one QP of the same size) is comparable.
 
 A tick is ``solver.solve(True)`` (the QP built from the tasks and the joint and
 velocity limits, solved, and ``q`` integrated) plus ``robot.update_kinematics()``,
@@ -73,7 +77,7 @@ def main() -> None:
 
     ticks, warmup = cfg["ticks"], cfg["warmup"]
     radius, period = cfg["radius"], cfg["period"]
-    times = []
+    times, errors = [], []
     for k in range(-warmup, ticks):
         a = 2 * np.pi * k / period
         target = home.copy()
@@ -84,13 +88,15 @@ def main() -> None:
         robot.update_kinematics()
         if k >= 0:
             times.append(time.perf_counter() - t0)
-    error = float(np.linalg.norm(robot.get_T_world_frame(cfg["frame"])[:3, 3] - target[:3, 3]))
+            if (k + 1) % 20 == 0:
+                p = robot.get_T_world_frame(cfg["frame"])[:3, 3]
+                errors.append(float(np.linalg.norm(p - target[:3, 3])))
     json.dump(
         {
             "times": times,
             "placo": version("placo"),
             "pinocchio": version("pin"),
-            "position_error": error,
+            "position_errors": errors,
         },
         sys.stdout,
     )
