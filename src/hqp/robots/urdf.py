@@ -117,8 +117,9 @@ def _inside(model: pin.Model, q: np.ndarray) -> bool:
 def _srdf_configuration(model: pin.Model, srdf: str | Path | None, name: str) -> tuple[Any, str]:
     """``(q, source)`` from the SRDF's group state ``name``, else its first usable one.
 
-    A group state outside the joint limits (some SRDFs have them) is skipped
-    with a warning. ``(None, "")`` when there is none to use.
+    A group state outside the joint limits (some SRDFs have them, e.g.
+    example-robot-data's Kinova ``arm_up``) is skipped, logged like the other
+    choices. ``(None, "")`` when there is none to use.
     """
     if srdf is None:
         return None, ""
@@ -134,7 +135,7 @@ def _srdf_configuration(model: pin.Model, srdf: str | Path | None, name: str) ->
         q = np.array(states[state_name], dtype=float)
         if _inside(model, q):
             return q, f"SRDF group state {state_name!r}"
-        logger.warning(
+        logger.info(
             "from_urdf(%s): SRDF group state %r is outside the joint limits; not used",
             Path(srdf).name,
             state_name,
