@@ -387,13 +387,16 @@ def _slacks(space: Any, q: np.ndarray) -> tuple[np.ndarray, float]:
     robot = space.robot
     state = robot.state(q)
     m = np.full(space.reach.shape[0], math.inf)
-    pairs = state.distances(space.obstacles) if space.obstacles else []
+    # The arrays, not the pair objects: a grid asks this once per cell.
+    arrays = state.distance_arrays(space.obstacles) if space.obstacles else None
     selfs = state.self_distances() if space._self_rows else []
-    for p in reversed(pairs):  # nearest last: it wins
-        m[robot.geometry_id(p.body)] = p.distance - space.clearance
+    nearest = math.inf
+    if arrays is not None:
+        np.minimum.at(m, arrays.body, arrays.distance - space.clearance)
+        nearest = float(arrays.distance.min())
     for p in selfs:
         m[space._self_rows[(p.body, p.other)]] = p.distance
-    return m, (pairs[0].distance if pairs else math.inf)
+    return m, nearest
 
 
 def _offsets(dim: int) -> np.ndarray:
