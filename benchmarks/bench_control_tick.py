@@ -1,6 +1,7 @@
 """Control ticks beside Pink and PlaCo, and how a tick's cost grows with levels and obstacles.
 
-Run: ``python benchmarks/bench_control_tick.py [--ticks N] [--quick] [--plot PNG] [--markdown]``.
+Run: ``python benchmarks/bench_control_tick.py [--ticks N] [--quick] [--plot PNG] [--markdown]
+[--backends] [--placo-venv DIR | --no-placo]`` (about 2 minutes with the default 2000 ticks).
 
 A tick is the whole loop body: ``hqp.control.Controller.step(q)`` (one kinematics
 pass, distances, every level's rows, the cascade, ``q ⊕ v dt``), the target
@@ -23,7 +24,9 @@ moving on a small circle so that the work changes from tick to tick. Scenes:
    chain, the same 8 tasks split over more and more levels) and against the number
    of sphere obstacles (0–16 clear of the arm, the Panda 4-level stack), compiled
    kernel; with a linear fit and the marginal cost per level or sphere.
-5. Where the Panda 4-level compiled tick goes: kinematics, rows (distances
+5. With ``--backends``, the Panda 4-level tick with every other backend (the
+   projector methods treat limits and obstacles heuristically, see docs/theory.md).
+6. Where the Panda 4-level compiled tick goes: kinematics, rows (distances
    included) and the solve, each timed alone at the configurations the tick visits.
 
 PlaCo pins its own Pinocchio, so it runs in a virtual environment of its own
@@ -161,7 +164,14 @@ def _panda_balls(state: robots.RobotState, n: int, *, headline: bool = True) -> 
     return balls
 
 
-def panda_scene(label: str, *, kernel: str, obstacles: int | None, headline: bool = True) -> Scene:
+def panda_scene(
+    label: str,
+    *,
+    kernel: str = "compiled",
+    obstacles: int | None,
+    headline: bool = True,
+    backend: str = "hqp",
+) -> Scene:
     """Limits / ``obstacles`` spheres / pose / posture (``None``: no obstacle level)."""
     r = robots.load("panda")
     state = r.state(r.q0)
@@ -172,7 +182,8 @@ def panda_scene(label: str, *, kernel: str, obstacles: int | None, headline: boo
         balls = _panda_balls(state, obstacles, headline=headline)
         levels.append(T.ObstacleLimit(balls, d_safe=0.03, d_influence=0.2))
     levels += [ee, T.PostureTask(r, r.q0, gain=0.5)]
-    ctrl = control.Controller(r, T.Stack(levels), dt=DT, kernel=kernel)
+    options = {"kernel": kernel} if backend == "hqp" else {}
+    ctrl = control.Controller(r, T.Stack(levels), dt=DT, backend=backend, **options)
     box = {"q": r.q0.copy(), "target": home}
 
     def prepare(k: int) -> None:
@@ -574,6 +585,9 @@ def main() -> None:
     parser.add_argument("--placo-venv", type=Path, default=_default_placo_venv())
     parser.add_argument("--placo-spec", default=PLACO_SPEC, help="what pip installs")
     parser.add_argument("--no-placo", action="store_true", help="skip PlaCo")
+    parser.add_argument(
+        "--backends", action="store_true", help="also the Panda 4-level tick per backend"
+    )
     args = parser.parse_args()
     warnings.filterwarnings("ignore")
     ticks, rounds = (100, 2) if args.quick else (args.ticks, max(1, args.rounds))
@@ -620,6 +634,11 @@ def main() -> None:
         "pink_proxqp": pink_scene("Pink solve_ik proxqp", solver="proxqp"),
     }
     stages = {s: breakdown_scene(f"{s}", s) for s in ("kinematics", "rows", "solve")}
+    others = [
+        panda_scene(backend, obstacles=3, backend=backend)
+        for backend in (hqp.BACKENDS if args.backends else ())
+        if backend != "hqp"
+    ]
     big = {
         "h_c": humanoid_scene("humanoid G1, 5 levels, compiled", kernel="compiled"),
         "h_p": humanoid_scene("humanoid G1, 5 levels, python", kernel="python"),
@@ -630,7 +649,7 @@ def main() -> None:
     ob = [
         panda_scene(str(n), kernel="compiled", obstacles=n, headline=False) for n in OBSTACLE_COUNTS
     ]
-    scenes = [*panda.values(), *stages.values(), *big.values(), *lv, *ob]
+    scenes = [*panda.values(), *stages.values(), *others, *big.values(), *lv, *ob]
 
     t_start = time.perf_counter()
     for i in range(rounds):
@@ -668,6 +687,19 @@ def main() -> None:
     )
     if placo is not None and not placo.times:
         print(f"PlaCo: not run ({placo.reason})")
+
+    # ---- other backends
+    if others:
+        c4 = panda["c4"].median_us
+        rows = []
+        for scene in [panda["c4"], *others]:
+            med, p95 = _stats(scene)
+            rows.append([scene.label, _fmt(med), _fmt(p95), _ratio(med, c4), _error_mm(scene)])
+        show(
+            "Panda 4 levels (issue-8 balls) per backend (µs per tick)",
+            ["backend", "median", "p95", "/ hqp compiled", "ee error mm"],
+            rows,
+        )
 
     # ---- breakdown
     c4 = panda["c4"].median_us
