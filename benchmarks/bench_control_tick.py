@@ -578,7 +578,7 @@ def _plot(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=2000, help="timed ticks per scene")
-    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds")
+    parser.add_argument("--rounds", type=int, default=10, help="interleaved rounds")
     parser.add_argument("--quick", action="store_true", help="a short smoke run (100 ticks)")
     parser.add_argument("--plot", type=Path, help="write the scaling figure (PNG) here")
     parser.add_argument("--markdown", action="store_true", help="print Markdown tables")
