@@ -260,8 +260,8 @@ class ObstacleWorld:
     obstacle) pair the bounding spheres leave, in C++: about 13 µs for the
     Panda's 13 capsules and 3 spheres, against ~2 µs a pair called one by one
     from Python. Moving an obstacle only moves its placement (``oMg``); the
-    model is built again only when the list of obstacles changes (a workspace
-    keeps a few, see :meth:`for_obstacles`).
+    model is built again only when the list of obstacles changes (a robot's
+    workspace keeps the last few lists' worlds, ``RobotState.MAX_WORLDS``).
 
     Args:
         collision_model: The robot's collision model (copied, not changed).

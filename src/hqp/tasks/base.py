@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar, Literal
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -40,6 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 from hqp._checks import as_vector, positive
 from hqp.errors import InvalidOptionError, InvalidTargetError
 from hqp.robots import Robot, RobotState
+
+from ._operators import ExpressionOperators
 
 if TYPE_CHECKING:
     from hqp.formulas.obstacle import ObstacleTerms
@@ -117,8 +119,11 @@ class Measurement:
     min_distance: float = float("inf")
 
 
-class StackItem(ABC):
+class StackItem(ExpressionOperators, ABC):
     """What a :class:`~hqp.tasks.Stack` holds: a :class:`Task` or a :class:`Limit`.
+
+    Entries combine into stacks by the math of tasks (``a / b``, ``a + b``,
+    ``w * a``, ``a % rows``, ``s << c``; :mod:`hqp.tasks.expressions`).
 
     Attributes:
         name: Label used in stacks, results and error messages (unique in a stack).
@@ -146,60 +151,6 @@ class StackItem(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"
-
-    # ------------------------------------------------------------ expressions
-    # The math of tasks (hqp.tasks.expressions): ``a / b`` (a above b),
-    # ``a + b`` (one level), ``w * a`` (weight in its level), ``a % rows`` (a
-    # row subset), ``s << c`` (c holds for every level). Each builds a new
-    # Stack or view and leaves its operands unchanged.
-
-    #: Let numpy scalars defer to these operators (``np.float64(0.1) * task``).
-    __array_ufunc__ = None
-
-    def __truediv__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("/", self, other)
-
-    def __rtruediv__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("/", other, self)
-
-    def __add__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("+", self, other)
-
-    def __radd__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("+", other, self)
-
-    def __mul__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("*", self, other)
-
-    def __rmul__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("*", other, self)
-
-    def __mod__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("%", self, other)
-
-    def __lshift__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("<<", self, other)
-
-    def __rlshift__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("<<", other, self)
 
 
 class Task(StackItem):

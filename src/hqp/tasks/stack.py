@@ -5,11 +5,11 @@ from __future__ import annotations
 import threading
 import weakref
 from collections.abc import Iterable, Sequence
-from typing import Any
 
 from hqp.errors import InvalidHierarchyError, InvalidOptionError
 from hqp.robots import Robot
 
+from ._operators import ExpressionOperators
 from .base import StackItem
 
 __all__ = ["Levels", "Stack"]
@@ -39,7 +39,7 @@ def _check_levels(levels: Iterable[StackItem | Iterable[StackItem]]) -> Levels:
     return tuple(out)
 
 
-class Stack:
+class Stack(ExpressionOperators):
     """Tasks and limits ordered by priority: ``levels[0]`` first; entries in one level share it.
 
     The order may change while the robot moves (the lecture: "priority of the
@@ -245,54 +245,3 @@ class Stack:
         from .expressions import format_stack
 
         return format_stack(self)
-
-    # The math of tasks on whole stacks (see hqp.tasks.expressions): each
-    # operator builds a new Stack of the same entries; this one is unchanged.
-
-    #: Let numpy scalars defer to these operators (``np.float64(0.1) * stack``).
-    __array_ufunc__ = None
-
-    def __truediv__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("/", self, other)
-
-    def __rtruediv__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("/", other, self)
-
-    def __add__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("+", self, other)
-
-    def __radd__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("+", other, self)
-
-    def __mul__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("*", self, other)
-
-    def __rmul__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("*", other, self)
-
-    def __mod__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("%", self, other)
-
-    def __lshift__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("<<", self, other)
-
-    def __rlshift__(self, other: Any) -> Any:
-        from .expressions import apply_operator
-
-        return apply_operator("<<", other, self)
