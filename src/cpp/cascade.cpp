@@ -536,6 +536,38 @@ void Cascade::objective(LevelWork& w, double lam) {
   }
 }
 
+// A held row that no longer depends on z (w.GZ, projected) is constant and
+// feasible: dropped. Flags the others in flags_; returns their finite bounds.
+Index Cascade::flag_live_inherited(const LevelWork& w) {
+  const Index nh = inherited_.size();
+  std::vector<char>& live = flags_;
+  live.assign(static_cast<size_t>(nh), 0);
+  Index count = 0;
+  for (Index j = 0; j < nh; ++j) {
+    live[size_t(j)] = (w.GZ.row(j).array() != 0.0).any();
+    if (live[size_t(j)]) {
+      count += std::isfinite(inherited_.upper()[j]) + std::isfinite(inherited_.lower()[j]);
+    }
+  }
+  return count;
+}
+
+// The live inherited rows as N y ≥ c from row k on (uppers, then lowers: an
+// upper bound is −row ≥ −bound), warm-start key stride·j + offset + side.
+void Cascade::append_inherited(LevelWork& w, Index& k, int stride, int offset) const {
+  const Index nh = inherited_.size();
+  for (int side = 0; side < 2; ++side) {
+    const double sign = side == 0 ? -1.0 : 1.0;
+    for (Index j = 0; j < nh; ++j) {
+      const double bound = side == 0 ? inherited_.upper()[j] : inherited_.lower()[j];
+      if (!flags_[size_t(j)] || !std::isfinite(bound)) continue;
+      w.N.G.row(k) = sign * w.GZ.row(j);
+      w.N.c[k] = sign * (bound - w.Gx[j]);
+      w.keys[size_t(k++)] = stride * j + offset + side;
+    }
+  }
+}
+
 bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const Options& options,
                        const Fallback& fallback, std::string& solver,
                        std::vector<int64_t>& warm_keys) {
@@ -565,9 +597,6 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
   const auto pinned = [&](Index i) {
     return (*level.upper)[i] - (*level.lower)[i] <= PINNED_WIDTH;
   };
-  // A held row that no longer depends on z is constant and feasible: dropped.
-  std::vector<char>& live = flags_;
-  live.assign(static_cast<size_t>(nh), 0);
   Index ne = 0, ni = 0;
   for (Index i = 0; i < p; ++i) {
     if (pinned(i)) {
@@ -576,12 +605,7 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
       ni += std::isfinite((*level.upper)[i]) + std::isfinite((*level.lower)[i]);
     }
   }
-  for (Index j = 0; j < nh; ++j) {
-    live[size_t(j)] = (w.GZ.row(j).array() != 0.0).any();
-    if (live[size_t(j)]) {
-      ni += std::isfinite(inherited_.upper()[j]) + std::isfinite(inherited_.lower()[j]);
-    }
-  }
+  ni += flag_live_inherited(w);
   // Rows in the reference's order (uppers, then lowers; the level's, then the
   // inherited ones), as N y ≥ c: an upper bound is −row ≥ −bound.
   w.E.reset(ne, r, nv, T);
@@ -600,16 +624,7 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
       w.keys[size_t(k++)] = 4 * i + side;
     }
   }
-  for (int side = 0; side < 2; ++side) {
-    const double sign = side == 0 ? -1.0 : 1.0;
-    for (Index j = 0; j < nh; ++j) {
-      const double bound = side == 0 ? inherited_.upper()[j] : inherited_.lower()[j];
-      if (!live[size_t(j)] || !std::isfinite(bound)) continue;
-      w.N.G.row(k) = sign * w.GZ.row(j);
-      w.N.c[k] = sign * (bound - w.Gx[j]);
-      w.keys[size_t(k++)] = 4 * j + 2 + side;
-    }
-  }
+  append_inherited(w, k, 4, 2);
   for (Index i = 0; i < p; ++i) {  // zero width: an equality row
     if (!pinned(i)) continue;
     w.E.G.row(ie) = w.CZ.row(i);
@@ -721,29 +736,12 @@ bool Cascade::minimum_norm(const Options& options, const Fallback& fallback) {
   const Index nh = inherited_.size();
   project(inherited_.C(), Z_, Z_identity_, w.GZ);
   w.Gx.noalias() = inherited_.C() * x_;
-  Index ni = 0;
-  std::vector<char>& live = flags_;
-  live.assign(static_cast<size_t>(nh), 0);
-  for (Index j = 0; j < nh; ++j) {
-    live[size_t(j)] = (w.GZ.row(j).array() != 0.0).any();
-    if (live[size_t(j)]) {
-      ni += std::isfinite(inherited_.upper()[j]) + std::isfinite(inherited_.lower()[j]);
-    }
-  }
+  const Index ni = flag_live_inherited(w);
   w.E.reset(0, r, r, nullptr);
   w.N.reset(ni, r, r, nullptr);
   w.keys.resize(static_cast<size_t>(ni));
   Index k = 0;
-  for (int side = 0; side < 2; ++side) {
-    const double sign = side == 0 ? -1.0 : 1.0;
-    for (Index j = 0; j < nh; ++j) {
-      const double bound = side == 0 ? inherited_.upper()[j] : inherited_.lower()[j];
-      if (!live[size_t(j)] || !std::isfinite(bound)) continue;
-      w.N.G.row(k) = sign * w.GZ.row(j);
-      w.N.c[k] = sign * (bound - w.Gx[j]);
-      w.keys[size_t(k++)] = 2 * j + side;
-    }
-  }
+  append_inherited(w, k, 2, 0);
   w.E.finish();
   w.N.finish();
   map_warm_start(w, w.warm_keys, 2 * nh, options.warm_start);

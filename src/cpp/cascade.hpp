@@ -179,6 +179,8 @@ class Cascade {
   // The level's objective for damping λ: w.T, w.hw, w.aw (and w.rank, w.Nm).
   void objective(LevelWork& w, double lam);
   // Returns false if the level's QP failed (and the fallback too).
+  Eigen::Index flag_live_inherited(const LevelWork& w);
+  void append_inherited(LevelWork& w, Eigen::Index& k, int stride, int offset) const;
   bool level_qp(const LevelInput& level, LevelWork& w, double lam, const Options& options,
                 const Fallback& fallback, std::string& solver,
                 std::vector<int64_t>& warm_keys);
