@@ -19,8 +19,9 @@ SRC = Path(hqp.__file__).resolve().parent
 
 # Lowest first: a module may import its own layer and the layers before it.
 LAYERS = (
-    ("core", ("hqp", "hqp.errors", "hqp._checks", "hqp._threads", "hqp.level", "hqp.solve",
-              "hqp.qp", "hqp.solution", "hqp.linalg", "hqp.backends", "hqp._cascade")),
+    ("core", ("hqp", "hqp.errors", "hqp._checks", "hqp._threads", "hqp._lazy", "hqp.level",
+              "hqp.solve", "hqp.qp", "hqp.solution", "hqp.linalg", "hqp.backends",
+              "hqp._cascade")),
     ("formulas", ("hqp.formulas",)),
     ("robots", ("hqp.robots",)),
     ("tasks", ("hqp.tasks",)),

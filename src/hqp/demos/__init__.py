@@ -34,8 +34,7 @@ The names below are imported on first use, so ``import hqp.demos.cli`` (the
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from hqp._lazy import lazy_exports
 
 _EXPORTS = {
     "FORMULATIONS": ".app",
@@ -59,14 +58,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'hqp.demos' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

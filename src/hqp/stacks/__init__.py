@@ -25,8 +25,7 @@ argument parsing does not load the robots.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from hqp._lazy import lazy_exports
 
 _EXPORTS = {
     "FORMAT_VERSION": ".files",
@@ -57,14 +56,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'hqp.stacks' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
