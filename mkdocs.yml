@@ -73,6 +73,7 @@ nav:
       - "Gallery: the lecture's figures": gallery.md
       - Demo: demo.md
       - Benchmarks: benchmarks.md
+      - "Reliability: fuzz, soak, faults, load": reliability.md
   - API reference:
       - hqp (core): api/hqp.md
       - hqp.formulas: api/formulas.md

@@ -27,6 +27,7 @@ DOCS = (
     "docs/demo.md",
     "docs/planning.md",
     "docs/dynamics.md",
+    "docs/reliability.md",
 )
 
 # Figures the docs state, read from the namespace the blocks leave:
@@ -71,6 +72,13 @@ FIGURES = {
         # the virtual force pushes the elbow out of the 0.15 m zone; the hand holds its pose
         "round(min(p.distance for p in robot.state(run.q[-1]).distances([ball])), 3)": 0.157,
         "run.results[-1].errors['position'] < 1e-5": True,
+    },
+    "docs/reliability.md": {
+        "refused, recovered.fault, list(tip.target.translation)": (
+            "InvalidTargetError", None, [1.2, 0.8, 0.0]
+        ),  # a NaN target refused; the loop recovers
+        "all(\"level 'tip'\" in step.fault for step in braking)": True,
+        "[round(a - b, 9) for a, b in zip(speeds, speeds[1:])]": [0.1, 0.1],  # a_max dt
     },
 }
 
