@@ -75,7 +75,9 @@ FIGURES = {
     },
     "docs/reliability.md": {
         "refused, recovered.fault, list(tip.target.translation)": (
-            "InvalidTargetError", None, [1.2, 0.8, 0.0]
+            "InvalidTargetError",
+            None,
+            [1.2, 0.8, 0.0],
         ),  # a NaN target refused; the loop recovers
         "all(\"level 'tip'\" in step.fault for step in braking)": True,
         "[round(a - b, 9) for a, b in zip(speeds, speeds[1:])]": [0.1, 0.1],  # a_max dt
