@@ -8,6 +8,10 @@ Problems (both mix the kinds of rows a control tick produces):
 - 40 columns, 6 levels: box bounds (40) / 5 half-spaces / 6-row task / 6-row task /
   12-row task / 40-row posture.
 
+Backend ``"hqp"`` runs once with its compiled kernel (``kernel="compiled"``)
+and once per installed QP solver (the numpy reference cascade, each level QP
+through qpsolvers with that solver).
+
 Reported: median and 95th percentile wall time per call, and the ratio of the
 median to that of backend ``"extended"`` (one SVD) measured in the same run,
 which is the figure to compare across machines.
@@ -49,7 +53,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=500)
     args = parser.parse_args()
     warnings.filterwarnings("ignore")
-    configs = [("hqp", {"solver": s}) for s in hqp.installed_solvers()]
+    # The compiled kernel first; a named QP solver runs the numpy reference cascade.
+    configs: list[tuple[str, dict]] = [("hqp", {"kernel": "compiled"})]
+    configs += [("hqp", {"solver": s}) for s in hqp.installed_solvers()]
     configs += [(b, {}) for b in hqp.BACKENDS if b != "hqp"]
     for title, levels in PROBLEMS.items():
         base = np.median(measure(lambda lv=levels: hqp.solve(lv, "extended"), repeats=args.repeats))
@@ -64,7 +70,7 @@ def main() -> None:
             )
             med, p95 = summary(times)
             sol = hqp.solve(levels, backend, **opts)
-            label = backend + (f" [{opts['solver']}]" if opts else "")
+            label = backend + (f" [{next(iter(opts.values()))}]" if opts else "")
             print(
                 f"{label:<24}{med:>11.0f}{p95:>10.0f}{med / (base * 1e6):>12.1f}"
                 f"{sol.levels[2].residual:>18.6f}"
