@@ -15,8 +15,9 @@ with no joint limits, a torus). The off-line steps are:
    unlimited revolute joints), and descends it from the start.
 
 A grid has ``resolution ** dim`` cells, each one kinematics pass and one coal
-query per (body, obstacle) pair, about 0.12-0.17 ms a cell on the planar arms
-(64 x 64 cells in 0.5 s, 32**3 in 6 s), so it is for ``dim <= 3``;
+query per (body, obstacle) pair, about 0.2-0.4 ms a cell on the planar arms
+(64 x 64 cells in 0.8-1.1 s, 32**3 in 12-13 s on a loaded 2-core machine), so
+it is for ``dim <= 3``;
 ``max_cells`` guards the size.
 
 Continuity between samples: coal's distance is 1-Lipschitz in the motion of a

@@ -472,7 +472,7 @@ def free_space(
     The sampling runs on a clone of ``robot``, so the caller's states stay valid.
 
     Cost: ``prod(resolution)`` kinematics passes and coal queries (about
-    0.12-0.17 ms a cell on the planar arms): this is for one to three joints.
+    0.2-0.4 ms a cell on the planar arms): this is for one to three joints.
 
     Args:
         robot: The robot.
