@@ -337,6 +337,90 @@ def test_from_urdf_loads_the_panda_like_the_builtin_loader(panda):
         robots.from_urdf(PANDA_URDF, locked_joints=["finger"])
 
 
+def test_from_urdf_gives_joints_with_an_empty_urdf_range_no_position_limit():
+    # A URDF <limit> with effort and velocity only reads as [0, 0]: the double
+    # pendulum's joints and Centauro's wheels ("actually continuous"). No q0 is
+    # strictly inside [0, 0], so both failed to load.
+    from hqp import control
+    from hqp import tasks as T
+
+    pendulum = robots.from_urdf(ROBOT_DIR / "double_pendulum_description/urdf/double_pendulum.urdf")
+    assert pendulum.position_lower.tolist() == [-math.inf, -math.inf]
+    assert pendulum.position_upper.tolist() == [math.inf, math.inf]
+    assert "['joint1', 'joint2'] have the empty range [0, 0]" in pendulum.description
+    centauro = robots.from_urdf(
+        ROBOT_DIR / "centauro_description/urdf/centauro.urdf", floating_base=True
+    )
+    wheels = [f"j_wheel_{i}" for i in range(1, 5)]
+    for wheel in wheels:
+        iq = centauro.model.joints[centauro.model.getJointId(wheel)].idx_q
+        assert (centauro.position_lower[iq], centauro.position_upper[iq]) == (-math.inf, math.inf)
+    assert str(wheels) in centauro.description
+    assert np.isfinite(centauro.position_lower[7:12]).all()  # the leg joints keep theirs
+
+    # In the closed loop a free joint turns past ±π to its posture target.
+    target = np.array([4.0, -4.0])
+    stack = T.Stack([T.JointLimit(pendulum), T.PostureTask(pendulum, target, gain=5.0)])
+    ctrl = control.Controller(pendulum, stack, dt=0.01)
+    q = pendulum.q0
+    for _ in range(400):
+        step = ctrl.step(q)
+        assert step.fault is None
+        q = step.q
+    np.testing.assert_allclose(q, target, atol=1e-6)
+
+
+def test_from_urdf_moves_an_srdf_state_on_a_joint_limit_just_inside_it():
+    # Talos' half_sitting has both grippers on their upper limit 0: it failed to load.
+    from hqp import control
+    from hqp import tasks as T
+
+    talos = robots.from_urdf(
+        ROBOT_DIR / "talos_data/robots/talos_reduced.urdf",
+        srdf=ROBOT_DIR / "talos_data/srdf/talos.srdf",
+        floating_base=True,
+    )
+    model = pin.buildModelFromUrdf(
+        str(ROBOT_DIR / "talos_data/robots/talos_reduced.urdf"), pin.JointModelFreeFlyer()
+    )
+    pin.loadReferenceConfigurations(model, str(ROBOT_DIR / "talos_data/srdf/talos.srdf"))
+    half_sitting = np.array(model.referenceConfigurations["half_sitting"])
+    grippers = [
+        talos.model.joints[talos.model.getJointId(f"gripper_{side}_joint")].idx_q
+        for side in ("left", "right")
+    ]
+    assert half_sitting[grippers].tolist() == [0.0, 0.0] == talos.position_upper[grippers].tolist()
+    np.testing.assert_allclose(talos.q0[grippers], [-1e-3, -1e-3], atol=1e-15)
+    others = np.ones(talos.nq, dtype=bool)
+    others[grippers] = False
+    np.testing.assert_array_equal(talos.q0[others], half_sitting[others])
+    assert "['gripper_left_joint', 'gripper_right_joint'] moved 0.001 inside" in talos.description
+    with pytest.raises(robots.InvalidConfigurationError, match="not strictly inside"):
+        robots.Robot(
+            name="on the limit", model=talos.model, collision_model=talos.collision_model,
+            q0=half_sitting, ee_frame=talos.ee_frame,
+        )  # fmt: skip  # a q0 given explicitly is still refused on a limit
+
+    # The closed loop: a hand reaching while the grippers sit 1 mrad from their limit.
+    s = talos.state(talos.q0)
+    hand = T.FrameTask(
+        "gripper_right_base_link", s.position("gripper_right_base_link") + np.array([0.1, -0.05, 0.1]),
+        mode="position", gain=5.0, name="hand",
+    )  # fmt: skip
+    stack = T.Stack([T.JointLimit(talos, acceleration=10.0), hand, T.PostureTask(talos, talos.q0)])
+    ctrl = control.Controller(talos, stack, dt=0.01)
+    q = talos.q0
+    limited = talos.model.lowerPositionLimit > -1e300
+    limited[:7] = False
+    for _ in range(200):
+        step = ctrl.step(q)
+        assert step.fault is None
+        q = step.q
+        assert (q[limited] >= talos.position_lower[limited] - 1e-9).all()
+        assert (q[limited] <= talos.position_upper[limited] + 1e-9).all()
+    assert step.errors["hand"] < 1e-3
+
+
 def test_from_urdf_fits_capsules_that_contain_every_collision_mesh_vertex():
     urdf = ROBOT_DIR / "panda_description/urdf/panda.urdf"  # mesh collision geometry
     robot = robots.from_urdf(urdf, ee_frame="panda_hand_tcp")

@@ -9,7 +9,11 @@ choice is logged to the ``"hqp"`` logger and written into
 * the default configuration ``q0``: the SRDF group state named
   ``reference_configuration`` (default ``"default"``), else the SRDF's first
   group state, else a mid-range posture that is not singular for that end
-  effector (a zero posture is singular for many arms, the UR5 for one);
+  effector (a zero posture is singular for many arms, the UR5 for one); a
+  group state's coordinate on a joint limit is moved 1 mrad (or mm) inside,
+  since ``q0`` must be strictly inside the limits (Talos' grippers);
+* joints whose URDF range is [0, 0] (a ``<limit>`` without ``lower`` and
+  ``upper``, as free wheels are often written) get no position limit;
 * contact points, for legged robots: the frames the caller names
   (``contact_frames``), each a point foot.
 """
@@ -47,6 +51,10 @@ logger = logging.getLogger("hqp")
 _POSTURE_CANDIDATES = 32
 #: Largest offset (rad or m, and fraction of a joint's half range) from mid-range.
 _POSTURE_SPREAD = 0.6
+#: How far inside its limit an SRDF group state's coordinate on a limit is moved
+#: (rad or m; at most 1 % of the joint's range): a default configuration must be
+#: strictly inside the limits.
+_LIMIT_CLEARANCE = 1e-3
 
 
 def reduce_model(
@@ -106,6 +114,53 @@ def _chain_tip(model: pin.Model) -> str:
         if key > best_key:
             best, best_key = i, key
     return model.frames[best].name
+
+
+def _open_empty_ranges(model: pin.Model) -> list[str]:
+    """Give the one-coordinate joints whose URDF range is [0, 0] no position limit.
+
+    ``lower`` and ``upper`` of a URDF ``<limit>`` default to 0, so a limit tag
+    that only gives effort and velocity reads as the empty range [0, 0]:
+    example-robot-data's Centauro wheels ("actually continuous") and its
+    double pendulum write their free joints so. No configuration is strictly
+    inside an empty range; a joint meant not to move is a fixed joint.
+    Returns the names of the joints changed (the model is changed in place).
+    """
+    lower = np.array(model.lowerPositionLimit, dtype=float)
+    upper = np.array(model.upperPositionLimit, dtype=float)
+    opened = []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        i = joint.idx_q
+        if joint.nq == 1 and joint.nv == 1 and lower[i] == 0.0 and upper[i] == 0.0:
+            lower[i], upper[i] = -np.finfo(float).max, np.finfo(float).max
+            opened.append(model.names[j])
+    if opened:
+        model.lowerPositionLimit, model.upperPositionLimit = lower, upper
+    return opened
+
+
+def _clear_of_limits(model: pin.Model, q: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """``q`` with every coordinate on a joint limit moved :data:`_LIMIT_CLEARANCE` inside.
+
+    Returns the new ``q`` and the names of the joints moved.
+    """
+    lower, upper, limited = _limits(model)
+    step = np.minimum(_LIMIT_CLEARANCE, 0.01 * (upper - lower))
+    low = limited & (q <= lower)
+    high = limited & (q >= upper)
+    if not (low.any() or high.any()):
+        return q, []
+    q = q.copy()
+    q[low] = lower[low] + step[low]
+    q[high] = upper[high] - step[high]
+    moved = low | high
+    names = [
+        model.names[j]
+        for j in range(1, model.njoints)
+        if moved[model.joints[j].idx_q : model.joints[j].idx_q + model.joints[j].nq].any()
+    ]
+    return q, names
 
 
 def _inside(model: pin.Model, q: np.ndarray) -> bool:
@@ -246,6 +301,7 @@ def from_urdf(
         dirs = [str(Path(p)) for p in package_dirs]
     urdf = str(path)
     choices: list[str] = []
+    srdf_state: list[bool] = []  # [True] once q0 came from an SRDF group state
 
     def build(visuals: bool) -> tuple[pin.Model, list[pin.GeometryModel], np.ndarray]:
         model = (
@@ -253,6 +309,12 @@ def from_urdf(
             if floating_base
             else pin.buildModelFromUrdf(urdf)
         )
+        opened = _open_empty_ranges(model)
+        if opened and not visuals:
+            choices.append(
+                f"joints {opened} have the empty range [0, 0] (a URDF <limit> without "
+                "lower and upper): no position limit"
+            )
         geoms = [pin.buildGeomFromUrdf(model, urdf, pin.COLLISION, package_dirs=dirs)]
         if fit_capsules:
             geoms[0] = capsules_from_meshes(geoms[0])
@@ -265,7 +327,12 @@ def from_urdf(
             q_full[limited] = 0.5 * (lower[limited] + upper[limited])
         elif not visuals:
             choices.append(f"q0 from the {source}")
-        return reduce_model(model, geoms, locked_joints, q_full)
+            srdf_state.append(True)
+        reduced, geoms, q = reduce_model(model, geoms, locked_joints, q_full)
+        q, moved = _clear_of_limits(reduced, q)
+        if moved and not visuals:
+            choices.append(f"q0: {moved} moved {_LIMIT_CLEARANCE:g} inside the limit they were on")
+        return reduced, geoms, q
 
     model, geoms, q_default = build(False)
     collision = geoms[0]
@@ -287,7 +354,7 @@ def from_urdf(
 
     if q0 is not None:
         q_start = as_vector(q0, f"{robot_name}: q0", error=InvalidConfigurationError, size=model.nq)
-    elif choices and choices[0].startswith("q0 from"):
+    elif srdf_state:
         q_start = q_default
     else:
         q_start, source = _mid_range_posture(model, ee_frame)
