@@ -402,9 +402,9 @@ def test_from_urdf_moves_an_srdf_state_on_a_joint_limit_just_inside_it():
         )  # fmt: skip  # a q0 given explicitly is still refused on a limit
 
     # The closed loop: a hand reaching while the grippers sit 1 mrad from their limit.
-    s = talos.state(talos.q0)
+    start = talos.state(talos.q0).position("gripper_right_base_link")
     hand = T.FrameTask(
-        "gripper_right_base_link", s.position("gripper_right_base_link") + np.array([0.1, -0.05, 0.1]),
+        "gripper_right_base_link", start + np.array([0.1, -0.05, 0.1]),
         mode="position", gain=5.0, name="hand",
     )  # fmt: skip
     stack = T.Stack([T.JointLimit(talos, acceleration=10.0), hand, T.PostureTask(talos, talos.q0)])
