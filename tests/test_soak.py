@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from stress.soak import LIMIT_TOL, escape_speed, soak
+from stress.soak import LIMIT_TOL, REACH_ROBOTS, escape_speed, soak
 
 import hqp
 
@@ -29,6 +29,18 @@ def test_a_soak_under_the_strict_hierarchy_never_crashes_leaks_or_breaks_a_limit
     assert rep.position_violation_max <= LIMIT_TOL and rep.velocity_violation_max <= LIMIT_TOL
     assert rep.escapable_breaches == 0, rep.escapable_breach_ticks
     assert rep.min_distance_margin < 0.05  # the obstacles did come close
+
+
+@pytest.mark.parametrize("robot", REACH_ROBOTS)
+def test_a_reach_soak_on_arms_and_a_humanoid_the_scenes_do_not_use_stays_clean(robot):
+    # UR5, Kinova (continuous joints), xArm7 and Talos (from its URDF and SRDF,
+    # floating base): spheres sweeping through the hand's neighbourhood.
+    rep = soak(robot, ticks=600, seed=3)
+    assert rep.ticks == 600 and rep.exceptions == []
+    assert rep.non_finite == 0 and rep.faulty_ticks == 0
+    assert rep.limit_violations == 0
+    assert rep.escapable_breaches == 0, rep.escapable_breach_ticks
+    assert rep.min_distance_margin < 0.12  # a sphere did come within d_influence
 
 
 @pytest.mark.parametrize("backend", [b for b in hqp.BACKENDS if b != "hqp"])

@@ -1,8 +1,10 @@
 """Long closed-loop runs with random targets and obstacles: nothing crashes, leaks or cheats.
 
-Run all four soaks (Panda under every backend, the humanoid, the dual arm) with::
+Run every soak (the Panda under every backend, the humanoid, the dual arm,
+and reach soaks on robots the lecture's scenes do not use: UR5, Kinova,
+xArm7 and Talos from its URDF) with::
 
-    python tests/stress/soak.py                       # 100,000 hqp ticks, ~15 min
+    python tests/stress/soak.py                       # 100,000 hqp ticks, ~20 min
     python tests/stress/soak.py --quick               # 2,000 ticks each, a smoke run
     python tests/stress/soak.py --json soak.json      # also write the figures
 
@@ -266,11 +268,56 @@ def dual_arm_world(rng: np.random.Generator) -> _World:
     return _World(r, stack, limit, collision, self_collision, move, r.q0)
 
 
+def _reach_world(robot: robots.Robot, rng: np.random.Generator) -> _World:
+    """Any robot: limits / 3 spheres sweeping around the hand / hand position / posture.
+
+    The hand's target jumps within 0.4 m of its start (partly out of reach);
+    the spheres (radius 4–8 cm) sweep a 1 m cube centred on the hand at
+    0.3 m/s, through the arm's last links.
+    """
+    start = robot.state(robot.q0).position(robot.ee_frame)
+    balls = [robots.Sphere(float(rng.uniform(0.04, 0.08)), name=f"ball{i}") for i in range(3)]
+    paths = _spheres(rng, 3, (tuple(start - 0.5), tuple(start + 0.5)), speed=0.3)
+    target = Waypoints(lambda: rng.uniform(start - 0.4, start + 0.4), rng, (1.0, 3.0))
+    hand = T.FrameTask(robot.ee_frame, start, mode="position", gain=5.0, name="hand")
+    limit = T.JointLimit(robot, acceleration=20.0)
+    collision = T.ObstacleLimit(balls, d_safe=0.03, d_influence=0.15, gain=0.5)
+    stack = T.Stack([limit, collision, hand, T.PostureTask(robot, robot.q0, gain=0.5)])
+
+    def move(t: float) -> None:
+        for ball, path in zip(balls, paths, strict=True):
+            p, v = path.at(t)
+            ball.set_pose(_pose(p), velocity=v)
+        p, v = target.at(t)
+        hand.set_target(p, velocity=v)
+
+    return _World(robot, stack, limit, collision, None, move, robot.q0)
+
+
+def talos() -> robots.Robot:
+    """Talos (example-robot-data's reduced model, SRDF ``half_sitting``), right hand driven."""
+    share = robots.example_robot_data_share() / "example-robot-data" / "robots" / "talos_data"
+    return robots.from_urdf(
+        share / "robots" / "talos_reduced.urdf",
+        srdf=share / "srdf" / "talos.srdf",
+        floating_base=True,
+        ee_frame="gripper_right_base_link",
+    )
+
+
 WORLDS: dict[str, Callable[[np.random.Generator], _World]] = {
     "panda": panda_world,
     "humanoid": humanoid_world,
     "dual_panda": dual_arm_world,
+    # Robots the lecture's scenes do not use: three arm presets and a humanoid from its URDF.
+    **{
+        name: (lambda rng, name=name: _reach_world(robots.load(name), rng))
+        for name in ("ur5", "kinova", "xarm7")
+    },
+    "talos": lambda rng: _reach_world(talos(), rng),
 }
+#: The reach soaks of ``--robots`` (the robots above beyond the lecture's three).
+REACH_ROBOTS = ("ur5", "kinova", "xarm7", "talos")
 
 
 def _close_rows(world: _World, state: robots.RobotState) -> tuple[np.ndarray, np.ndarray, float]:
@@ -410,15 +457,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ticks-projector", type=int, default=10_000)
     parser.add_argument("--ticks-humanoid", type=int, default=20_000)
     parser.add_argument("--ticks-dual", type=int, default=20_000)
+    parser.add_argument(
+        "--ticks-robots",
+        type=int,
+        default=20_000,
+        help=f"ticks of each reach soak on {', '.join(REACH_ROBOTS)}",
+    )
     parser.add_argument("--quick", action="store_true", help="2,000 ticks for every run")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", help="write the reports to this file")
     args = parser.parse_args(argv)
     if args.quick:
         args.ticks_hqp = args.ticks_projector = args.ticks_humanoid = args.ticks_dual = 2000
+        args.ticks_robots = 2000
     runs = [("panda", "hqp", args.ticks_hqp)]
     runs += [("panda", b, args.ticks_projector) for b in hqp.BACKENDS if b != "hqp"]
     runs += [("humanoid", "hqp", args.ticks_humanoid), ("dual_panda", "hqp", args.ticks_dual)]
+    runs += [(name, "hqp", args.ticks_robots) for name in REACH_ROBOTS]
     reports = []
     print(f"hqp {hqp.__version__}, seed {args.seed}, load average {os.getloadavg()[0]:.1f}")
     print(HEADER)
