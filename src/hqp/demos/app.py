@@ -47,6 +47,7 @@ from . import browser
 from .commands import Commands, check_rate
 from .drivers import TorqueDriver, VelocityDriver
 from .ghost import Ghost
+from .inputs import Reporter, condense_websocket_logs, limit_message_rate
 from .loop import CommandQueue, FixedRateLoop, LoopSnapshot, LoopStats, PeriodMeter
 from .nodes import CSpaceMap, ObstacleNodes, SupportNodes, TargetNodes, WantedPose, add_decoration
 from .panel import (
@@ -60,6 +61,7 @@ from .panel import (
     UP,
     Panel,
     build_panel,
+    guard_input,
     relabel_rows,
     sync_enabled,
 )
@@ -174,6 +176,9 @@ class App(Commands):
         self._generation = 0
         self._loop: FixedRateLoop | None = None
         self.errors: deque[str] = deque(maxlen=5)
+        self._reporter = Reporter(logger)
+        condense_websocket_logs()
+        limit_message_rate(server)
         self.last: StepResult | None = None
         self.ghost: Ghost | None = None
         self.verdicts: list[Verdict] = []
@@ -187,7 +192,7 @@ class App(Commands):
             "Scene", options=tuple(self.scenes), initial_value=scene, order=0.0,
             hint="Switch robot and tasks; every open tab follows.",
         )  # fmt: skip
-        self.scene_dropdown.on_update(self._on_scene_dropdown)
+        guard_input(self, self.scene_dropdown, self._on_scene_dropdown)
         self._readout_panel = server.gui.add_panel()
         self._readout_panel.dock_left()
         self._readout_panel.set_width(READOUT_WIDTH)
@@ -450,7 +455,7 @@ class App(Commands):
         self.view = RobotVisualizer(server, scene.robot, f"{base}/robot")
         self.segments = DistanceSegments(server, f"{base}/closest_points")
         self.targets = [
-            TargetNodes(server, base, i, t, self._on_target_drag)
+            TargetNodes(server, base, i, t, self._on_target_drag, self._report)
             for i, t in enumerate(scene.targets)
         ]
         self.obstacles = [self._obstacle_nodes(ob) for ob in scene.obstacles]
@@ -516,7 +521,7 @@ class App(Commands):
         distances = None if limit is None else (limit.d_safe, limit.d_influence)
         return ObstacleNodes(
             self.server, self._base, obstacle, planar=self.scene.planar, distances=distances,
-            on_drag=self._on_obstacle_drag,
+            on_drag=self._on_obstacle_drag, on_refused=self._report,
         )  # fmt: skip
 
     def _add_hotkeys(self) -> dict[str, Any]:
@@ -694,20 +699,23 @@ class App(Commands):
         self.panel.client.content = browser.client_html(state)
 
     def _report(self, error: BaseException) -> None:
-        text = f"{type(error).__name__}: {error}"
-        self.errors.append(text)
-        if isinstance(error, hqp.HQPError):
-            logger.info("%s", text)
-        else:
-            logger.error("demo command failed", exc_info=error)
+        """Show an error in the readouts and log it (a repeat: once per 5 s, with a count).
 
-    def _on_scene_dropdown(self, _event: Any) -> None:
-        name = self.scene_dropdown.value
+        Called from any thread: a failed command or tick (control thread), a
+        refused drag (viser's event loop). Bad input (:class:`hqp.HQPError`) is
+        logged at INFO, anything else at ERROR with its traceback.
+        """
+        text = f"{type(error).__name__}: {error}"
+        if not self.errors or self.errors[-1] != text:
+            self.errors.append(text)
+        if isinstance(error, hqp.HQPError):
+            self._reporter.report(error, level=logging.INFO)
+        else:
+            self._reporter.report(error, level=logging.ERROR, traceback=True)
+
+    def _on_scene_dropdown(self, name: str) -> None:
         if name != self.scene.name:
-            try:
-                self.switch_scene(name)
-            except Exception as error:
-                self._report(error)
+            self.switch_scene(name)  # an error is reported by guard_input
 
 
 def build_app(

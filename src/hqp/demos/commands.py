@@ -29,6 +29,7 @@ from hqp.tasks import Stack, Task
 
 from . import browser
 from .ghost import Ghost, ghost_choices, ghost_options, parse_ghost
+from .inputs import checked_pose, checked_position
 from .panel import FORMULA_LABEL, FORMULATIONS, relabel_rows, sync_enabled
 from .scene import interpolate_gap
 from .verdicts import Judge
@@ -206,18 +207,32 @@ class Commands:
         self.move_task(name, direction)
 
     def set_target(self, index: int, position: Sequence[float], wxyz: Any = None) -> None:
-        """Move target ``index`` (as a gizmo drag does); ``wxyz`` keeps the rotation if ``None``."""
+        """Move target ``index`` (as a gizmo drag does); ``wxyz`` keeps the rotation if ``None``.
+
+        Raises:
+            InvalidTargetError: A non-finite or malformed pose, or a position more
+                than :data:`~hqp.demos.inputs.MAX_COORDINATE` m out (what a drag
+                message carrying it gets: refused, the gizmo put back).
+        """
         handles = self.targets[index]
-        p = tuple(float(v) for v in position)
-        q = tuple(float(v) for v in (handles.gizmo.wxyz if wxyz is None else wxyz))
+        p, q = checked_pose(
+            position, handles.gizmo.wxyz if wxyz is None else wxyz, f"target {index}"
+        )
+        handles.accepted = (p, q)
         handles.gizmo.position = p
         handles.gizmo.wxyz = q
         self._on_target_drag(index, p, q)
 
     def move_obstacle(self, index: int, position: Sequence[float]) -> None:
-        """Move obstacle ``index`` (as a gizmo drag does); its velocity is estimated per tick."""
+        """Move obstacle ``index`` (as a gizmo drag does); its velocity is estimated per tick.
+
+        Raises:
+            InvalidGeometryError: A non-finite or malformed position, or one more
+                than :data:`~hqp.demos.inputs.MAX_COORDINATE` m out.
+        """
         handles = self.obstacles[index]
-        p = tuple(float(v) for v in position)
+        p = checked_position(position, f"{handles.obstacle.name} position")
+        handles.accepted = (p, handles.accepted[1])
         handles.gizmo.position = p
         self._on_obstacle_drag(handles.obstacle, p)
 

@@ -11,6 +11,7 @@ loop falls behind its rate.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections import OrderedDict, deque
@@ -20,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 Command = Callable[[], None]
+
+logger = logging.getLogger("hqp.demos")
 
 
 class CommandQueue:
@@ -142,7 +145,8 @@ class FixedRateLoop:
     next one at once until the loop is back on schedule. Behind by more than
     ``max_backlog`` seconds (a suspended process, a scene switch), it restarts
     the schedule from now instead of bursting through the missed ticks. An
-    exception in ``tick`` is passed to ``on_error`` and the loop goes on.
+    exception in ``tick`` is passed to ``on_error`` (one raised there is logged)
+    and the loop goes on.
 
     Args:
         tick: Called once per period, in the loop's thread.
@@ -208,7 +212,10 @@ class FixedRateLoop:
             self._tick()
         except Exception as error:  # a broken tick must not kill the demo
             if self._on_error is not None:
-                self._on_error(error)
+                try:
+                    self._on_error(error)
+                except Exception:  # nor a broken error handler
+                    logger.exception("the loop's error handler failed on %r", error)
         period = 1.0 / max(self._rate(), 1e-3)
         next_time = scheduled + period
         delay = next_time - self._clock()

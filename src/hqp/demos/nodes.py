@@ -17,6 +17,7 @@ Each class adds its nodes once and afterwards only updates what changed
 
 from __future__ import annotations
 
+import asyncio
 import itertools
 import math
 from collections.abc import Callable
@@ -25,9 +26,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from hqp.errors import InvalidGeometryError, InvalidTargetError
 from hqp.robots import RobotState, Sphere
 from hqp.tasks import RelativeFrameTask, SupportPolygonLimit
 
+from .inputs import Pose, checked_pose, checked_position
 from .motion import VelocityEstimator
 from .scene import Target
 from .view import DANGER, OBSTACLE, SAFE, TARGET_OK, TARGET_WARNING, WARN, wxyz
@@ -50,7 +53,10 @@ class TargetNodes:
         base: Scene-tree prefix of the scene.
         index: The target's index in ``scene.targets``.
         target: The :class:`~hqp.demos.scene.Target`.
-        on_drag: Called with ``(index, position, wxyz)`` for every gizmo update.
+        on_drag: Called with ``(index, position, wxyz)`` for every gizmo update whose pose
+            passes :func:`~hqp.demos.inputs.checked_pose`.
+        on_refused: Called with the error of an update that does not (NaN, a far-away or
+            malformed pose: not from a page); the gizmo is put back where it was.
     """
 
     def __init__(
@@ -60,6 +66,7 @@ class TargetNodes:
         index: int,
         target: Target,
         on_drag: Callable[[int, tuple[float, ...], tuple[float, ...]], None],
+        on_refused: Callable[[Exception], None] | None = None,
     ) -> None:
         M = target.initial
         scene = server.scene
@@ -80,16 +87,26 @@ class TargetNodes:
         self.text = target.label
         self.label = scene.add_label(f"{base}/target_{index}/label", target.label)
         self.warning = False
+        self.accepted: Pose = (tuple(self.gizmo.position), tuple(self.gizmo.wxyz))  # type: ignore[assignment]
 
         async def on_update(event: Any) -> None:  # ordered: runs on viser's event loop
-            on_drag(index, tuple(event.target.position), tuple(event.target.wxyz))
+            try:
+                pose = checked_pose(event.target.position, event.target.wxyz, f"target {index}")
+            except InvalidTargetError as error:
+                refuse(self.gizmo, self.accepted, error, on_refused)
+                return
+            self.accepted = pose
+            on_drag(index, *pose)
 
         self.gizmo.on_update(on_update)
 
     def move(self, M: pin.SE3) -> None:
         """Put the gizmo at ``M`` (a reset, an animation, a public drag)."""
-        self.gizmo.position = tuple(float(v) for v in M.translation)
-        self.gizmo.wxyz = tuple(float(v) for v in wxyz(M.rotation))
+        p = tuple(float(v) for v in M.translation)
+        q = tuple(float(v) for v in wxyz(M.rotation))
+        self.accepted = (p, q)  # type: ignore[assignment]
+        self.gizmo.position = p
+        self.gizmo.wxyz = q
 
     def show(self, state: str | None) -> None:
         """Colour and label for a verdict state (``None``: no verdict yet)."""
@@ -111,7 +128,9 @@ class ObstacleNodes:
         obstacle: The library's :class:`hqp.robots.Sphere`.
         planar: Drag in the x-y plane only.
         distances: ``(d_safe, d_influence)`` of the limit watching it, or ``None``.
-        on_drag: Called with ``(obstacle, position)`` for every gizmo update.
+        on_drag: Called with ``(obstacle, position)`` for every gizmo update whose position
+            passes :func:`~hqp.demos.inputs.checked_position`.
+        on_refused: Called with the error of an update that does not; the gizmo is put back.
     """
 
     def __init__(
@@ -123,6 +142,7 @@ class ObstacleNodes:
         planar: bool,
         distances: tuple[float, float] | None,
         on_drag: Callable[[Sphere, tuple[float, ...]], None],
+        on_refused: Callable[[Exception], None] | None = None,
     ) -> None:
         scene = server.scene
         self.obstacle = obstacle
@@ -151,9 +171,16 @@ class ObstacleNodes:
             )  # fmt: skip
         self.estimator = VelocityEstimator()
         self.estimator.reset(obstacle.position)
+        self.accepted: Pose = (tuple(self.gizmo.position), tuple(self.gizmo.wxyz))  # type: ignore[assignment]
 
         async def on_update(event: Any) -> None:
-            on_drag(obstacle, tuple(event.target.position))
+            try:
+                p = checked_position(event.target.position, f"{obstacle.name} position")
+            except InvalidGeometryError as error:
+                refuse(self.gizmo, self.accepted, error, on_refused)
+                return
+            self.accepted = (p, self.accepted[1])
+            on_drag(obstacle, p)
 
         self.gizmo.on_update(on_update)
 
@@ -169,7 +196,9 @@ class ObstacleNodes:
         self.obstacle.set_pose(
             pin.SE3(np.eye(3), np.asarray(position, float)), velocity=np.zeros(3)
         )
-        self.gizmo.position = tuple(float(v) for v in position)
+        p = tuple(float(v) for v in position)
+        self.accepted = (p, self.accepted[1])  # type: ignore[assignment]
+        self.gizmo.position = p
         self.estimator.reset(position)
 
     def track_velocity(self, dt: float) -> None:
@@ -182,6 +211,31 @@ class ObstacleNodes:
     def remove(self) -> None:
         """Remove its nodes (the gizmo is their parent)."""
         self.gizmo.remove()
+
+
+def refuse(
+    gizmo: Any, pose: Pose, error: Exception, on_refused: Callable[[Exception], None] | None
+) -> None:
+    """Put a gizmo back at its last accepted ``pose`` after an update that was refused.
+
+    Called from the gizmo's update callback on viser's event loop. viser echoes
+    an update to the other tabs *after* the callbacks (and keeps the echo for
+    tabs that connect later), so the pose is put back on the next turn of the
+    loop, after that echo, and every tab ends up showing the accepted pose.
+    """
+    if on_refused is not None:
+        on_refused(error)
+
+    def put_back() -> None:
+        if gizmo._impl.removed:
+            return
+        # viser stored the refused values as they came (NaN, two numbers, ...): reset
+        # them so that the setters below see a change of the right shape and send it.
+        gizmo._impl.position = np.full(3, np.nan)
+        gizmo._impl.wxyz = np.full(4, np.nan)
+        gizmo.position, gizmo.wxyz = pose
+
+    asyncio.get_running_loop().call_soon(put_back)
 
 
 def _polygon_segments(V: np.ndarray, z: float, *, dashes: int = 0) -> np.ndarray:

@@ -16,8 +16,10 @@ import numpy as np
 
 import hqp
 from hqp.control import DEFAULT_CONTROL_DAMPING
+from hqp.errors import InvalidOptionError
 
 from .browser import LINK_LABEL
+from .inputs import ValueCheck
 from .readouts import Plots
 
 if TYPE_CHECKING:
@@ -169,7 +171,7 @@ def build_panel(app: App) -> Panel:
     panel = Panel(scene=app.scene_dropdown)
 
     def on(handle: Any, apply: Callable[[Any], None]) -> Any:
-        handle.on_update(lambda _event: apply(handle.value))
+        guard_input(app, handle, apply)
         return handle
 
     # ---------------------------------------------------------------- scene
@@ -182,10 +184,9 @@ def build_panel(app: App) -> Panel:
             app.set_paused,
         )
         panel.actions = gui.add_button_group("Run", options=(STEP, RESET, RESET_ALL))
+        run = {STEP: app.step_once, RESET: app.reset, RESET_ALL: app.reset_all}
         panel.actions.on_click(
-            lambda _e: {STEP: app.step_once, RESET: app.reset, RESET_ALL: app.reset_all}[
-                panel.actions.value
-            ]()
+            lambda _e: run[panel.actions.value]() if panel.actions.value in run else None
         )
         if scene.targets:
             panel.animate = on(
@@ -198,19 +199,18 @@ def build_panel(app: App) -> Panel:
             panel.obstacle_buttons = gui.add_button_group(
                 "Obstacles", options=(ADD_OBSTACLE, REMOVE_OBSTACLE)
             )
+            add_remove = {ADD_OBSTACLE: app.add_obstacle, REMOVE_OBSTACLE: app.remove_obstacle}
             panel.obstacle_buttons.on_click(
-                lambda _e: (
-                    app.add_obstacle()
-                    if panel.obstacle_buttons.value == ADD_OBSTACLE
-                    else app.remove_obstacle()
-                )
+                lambda _e: add_remove.get(panel.obstacle_buttons.value, lambda: None)()
             )
         if scene.buttons:
             labels = tuple(scene.buttons)
             panel.scene_buttons = {}
             for i in range(0, len(labels), 2):
                 group = gui.add_button_group("Plan" if i == 0 else " ", options=labels[i : i + 2])
-                group.on_click(lambda _e, g=group: app.press(g.value))
+                group.on_click(
+                    lambda _e, g=group: app.press(g.value) if g.value in scene.buttons else None
+                )
                 for label in labels[i : i + 2]:
                     panel.scene_buttons[label] = group
 
@@ -380,6 +380,37 @@ def build_panel(app: App) -> Panel:
         panel.plots.build(ghost=False, rate=app.rate)
         panel.status = gui.add_markdown("", order=5.0)
     return panel
+
+
+def guard_input(app: App, handle: Any, apply: Callable[[Any], None]) -> None:
+    """Call ``apply(value)`` on every update of ``handle`` that the page could have sent.
+
+    A page sends a slider's value within its bounds and a dropdown's value among
+    its options; an update from a client that is outside them (a crafted
+    message: NaN, 1e308, a name the dropdown does not offer) is refused: it is
+    reported in the readouts and the input is set back to its last accepted
+    value in every tab. The bounds and options are the ones the input was built
+    with (:class:`~hqp.demos.inputs.ValueCheck`). Updates made on the server
+    (``handle.value = ...``, ``client_id`` is ``None``) are always applied.
+    """
+    check = ValueCheck(handle)
+    accepted = [handle.value]
+
+    def on_update(event: Any) -> None:
+        value = handle.value
+        if getattr(event, "client_id", None) is not None:
+            problem = check.problem(value)
+            if problem is not None:
+                app._report(InvalidOptionError(f"refused a client's update: {problem}"))
+                handle.value = accepted[0]  # every tab shows the accepted value again
+                return
+        accepted[0] = value
+        try:
+            apply(value)
+        except Exception as error:  # e.g. a pasted link naming an unknown scene
+            app._report(error)
+
+    handle.on_update(on_update)
 
 
 def sync_enabled(app: App) -> None:
