@@ -534,3 +534,130 @@ def test_a_priority_switch_is_blended_with_the_same_previous_velocity_for_both_o
         assert np.abs(step.v - v_prev).max() <= 5.0 * DT + 1e-9
         v_prev = step.v
     assert step.blend == 1.0
+
+
+# ------------------------------------------------------------ every Pinocchio joint type
+def _every_joint_robot() -> robots.Robot:
+    """A hand-built chain with one joint of each kind hqp must handle.
+
+    A planar mobile base (x, y, cos, sin), a prismatic lift, a spherical
+    shoulder (quaternion), a revolute elbow, an unbounded revolute forearm
+    about a skew axis (cos, sin), a helical screw (rotation coupled to
+    translation) and a universal wrist (two angles); one capsule per link,
+    its GeometryObject built from the joint alone (no parent frame).
+    """
+    import coal
+
+    model = pin.Model()
+    model.name = "every_joint"
+    geometry = pin.GeometryModel()
+    inertia = pin.Inertia.FromCylinder(1.0, 0.04, 0.3)
+
+    def up(z):
+        return pin.SE3(np.eye(3), np.array([0.0, 0.0, z]))
+
+    skew = pin.JointModelRevoluteUnboundedUnaligned()
+    skew.axis = np.array([0.0, 0.6, 0.8])
+    joints = [
+        ("base", pin.JointModelPlanar(), up(0.0)),
+        ("lift", pin.JointModelPZ(), up(0.1)),
+        ("shoulder", pin.JointModelSpherical(), up(0.3)),
+        ("elbow", pin.JointModelRY(), up(0.3)),
+        ("forearm", skew, up(0.3)),
+        ("screw", pin.JointModelHZ(0.05), up(0.2)),
+        ("wrist", pin.JointModelUniversal(np.array([1.0, 0, 0]), np.array([0, 1.0, 0])), up(0.1)),
+    ]
+    parent = 0
+    for name, joint, placement in joints:
+        parent = model.addJoint(parent, joint, placement, name)
+        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+        model.addFrame(pin.Frame(f"{name}_link", parent, pin.SE3.Identity(), pin.FrameType.BODY))
+        geometry.addGeometryObject(
+            pin.GeometryObject(f"{name}_capsule", parent, up(0.1), coal.Capsule(0.03, 0.15))
+        )
+    model.addFrame(pin.Frame("tool", parent, up(0.1), pin.FrameType.OP_FRAME))
+    lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+    for name, lo, hi in (("lift", 0.0, 0.3), ("elbow", -2.0, 2.0), ("screw", -3.0, 3.0)):
+        iq = model.joints[model.getJointId(name)].idx_q
+        lower[iq], upper[iq] = lo, hi
+    iq = model.joints[model.getJointId("wrist")].idx_q
+    lower[iq : iq + 2], upper[iq : iq + 2] = -1.5, 1.5
+    model.lowerPositionLimit, model.upperPositionLimit = lower, upper
+    model.velocityLimit = np.full(model.nv, 2.0)
+    q0 = pin.neutral(model)
+    q0[model.joints[model.getJointId("lift")].idx_q] = 0.15
+    q0[model.joints[model.getJointId("elbow")].idx_q] = 0.5
+    return robots.Robot(
+        name="every_joint", model=model, collision_model=geometry, q0=q0, ee_frame="tool"
+    )
+
+
+def test_the_task_and_distance_rows_of_every_joint_type_match_finite_differences():
+    r = _every_joint_robot()
+    assert (r.nq, r.nv) == (15, 12)
+    rng = np.random.default_rng(4)
+    q = pin.integrate(r.model, r.q0, 0.3 * rng.standard_normal(r.nv))
+    state = r.state(q)
+    goal = pin.SE3(pin.exp3(np.array([0.3, -0.2, 0.4])), np.array([0.3, -0.4, 1.2]))
+    ball = robots.Sphere(0.05, position=state.position("elbow_link") + np.array([0.12, 0.05, 0.1]))
+    tasks = [T.FrameTask("tool", goal), T.PostureTask(r, pin.neutral(r.model))]
+    h = 1e-6
+    other = r.clone()  # a second workspace: the two states stay valid together
+    for _ in range(5):
+        v = rng.standard_normal(r.nv)
+        moved = other.state(pin.integrate(r.model, q, h * v))
+        for task in tasks:
+            e, J = task.error_and_jacobian(state)
+            # e is desired minus actual: it changes by −J v along v.
+            np.testing.assert_allclose((task.error(moved) - e) / h, -J @ v, atol=2e-5)
+        rows = state.distance_arrays([ball], max_distance=0.5)
+        rows_moved = moved.distance_arrays([ball], max_distance=0.5)
+        assert rows is not None and rows.distance.size >= 2
+        np.testing.assert_allclose(
+            (rows_moved.distance - rows.distance) / h, rows.jacobian @ v, atol=2e-5
+        )
+
+
+def test_a_robot_with_every_joint_type_tracks_a_pose_past_a_moving_ball_within_its_limits():
+    r = _every_joint_robot()
+    home = r.state(r.q0).placement("tool")
+    goal = pin.SE3(
+        pin.exp3(np.array([0.3, -0.2, 0.4])) @ home.rotation,
+        home.translation + np.array([0.3, -0.4, 0.1]),
+    )
+    start = home.translation + np.array([0.15, -0.2, -0.35])
+    ball = robots.Sphere(0.05, position=start, name="ball")
+    tool = T.FrameTask("tool", goal, gain=5.0, name="tool")
+    stack = T.Stack(
+        [
+            T.JointLimit(r, acceleration=10.0),
+            T.ObstacleLimit([ball], d_safe=0.03, d_influence=0.15),
+            tool,
+            T.PostureTask(r, r.q0, gain=0.5),
+        ]
+    )
+    ctrl = control.Controller(r, stack, dt=DT)
+    q, d_min, v_prev = r.q0, math.inf, np.zeros(r.nv)
+    bounded = r.joint_position_indices[r.joint_position_bounded]
+    joints = r.joint_velocity_indices  # the planar base is free, as a floating base is
+    assert joints.tolist() == list(range(3, 12))
+    for k in range(600):
+        # The ball sweeps 0.2 m to and fro across the arm at up to 0.2 m/s.
+        y = 0.2 * math.sin(k / 100)
+        ball.set_pose(
+            _pose(start + np.array([0.0, y, 0.0])), velocity=[0.0, 0.2 * math.cos(k / 100), 0.0]
+        )
+        step = ctrl.step(q)
+        assert step.fault is None
+        q, v = step.q, step.v
+        assert np.all(q[bounded] >= r.position_lower[bounded] - 1e-9)
+        assert np.all(q[bounded] <= r.position_upper[bounded] + 1e-9)
+        assert np.all(np.abs(v[joints]) <= 2.0 + 1e-9)  # the velocity limits
+        assert np.all(np.abs(v - v_prev)[joints] <= 10.0 * DT + 1e-9)  # the acceleration limits
+        v_prev = v
+        d_min = min(d_min, step.min_distance)
+    # Unit blocks stay unit: the base's (cos, sin), the quaternion, the forearm's (cos, sin).
+    for start, size in ((2, 2), (5, 4), (10, 2)):
+        assert np.linalg.norm(q[start : start + size]) == pytest.approx(1.0, abs=1e-12)
+    assert step.errors["tool"] < 1e-4
+    assert 0.03 - 1e-3 <= d_min < 0.15  # the ball came within d_influence, d_safe held

@@ -477,3 +477,16 @@ def test_visual_models_load_lazily_from_the_meshes():
     assert len(visual.geometryObjects) == 11
     assert visual.geometryObjects[0].meshPath.endswith("link0.dae")
     assert panda.visual_model is visual
+
+
+def test_a_collision_body_on_a_joint_without_any_frame_is_refused_naming_it():
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "spin")
+    model.appendBodyToJoint(joint, pin.Inertia.FromSphere(1.0, 0.1), pin.SE3.Identity())
+    geometry = pin.GeometryModel()
+    geometry.addGeometryObject(
+        pin.GeometryObject("disc", joint, pin.SE3.Identity(), coal.Sphere(0.1))
+    )  # built from the joint alone: no parent frame, and the joint has none
+    model.addFrame(pin.Frame("tip", 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    with pytest.raises(robots.InvalidGeometryError, match=r"'disc' has no parent frame.*'spin'"):
+        robots.Robot(name="bare", model=model, collision_model=geometry, q0=[0.0], ee_frame="tip")

@@ -168,6 +168,28 @@ class PairArrays(NamedTuple):
         return np.einsum("ij,ij->i", self.normal, self.other_velocity)
 
 
+def _parent_frame(model: pin.Model, obj: pin.GeometryObject) -> int:
+    """The frame a collision body hangs from: its ``parentFrame``, else the first on its joint.
+
+    A ``GeometryObject`` built from a joint alone (``GeometryObject(name,
+    joint, placement, shape)``) has no parent frame (an index past the
+    model's frames); the distance rows only need a frame on the same joint.
+
+    Raises:
+        InvalidGeometryError: Neither the body nor its joint has a frame.
+    """
+    if obj.parentFrame < model.nframes:
+        return int(obj.parentFrame)
+    for i, frame in enumerate(model.frames):
+        if frame.parentJoint == obj.parentJoint:
+            return i
+    raise InvalidGeometryError(
+        f"collision geometry {obj.name!r} has no parent frame and its joint "
+        f"{model.names[obj.parentJoint]!r} has none either; give the GeometryObject a "
+        "parent frame or add one to the joint (pinocchio.Model.addJointFrame)"
+    )
+
+
 class CollisionBodies:
     """Read-only index of a robot's collision bodies, built once per robot.
 
@@ -186,7 +208,7 @@ class CollisionBodies:
         frames = [f.name for f in model.frames]
         self.names: tuple[str, ...] = tuple(o.name for o in objects)
         self.joints = np.array([o.parentJoint for o in objects], dtype=np.intp)
-        self.frames: tuple[str, ...] = tuple(frames[o.parentFrame] for o in objects)
+        self.frames: tuple[str, ...] = tuple(frames[_parent_frame(model, o)] for o in objects)
         self.shapes: tuple[coal.ShapeBase, ...] = tuple(o.geometry for o in objects)
         self.local_centres, self.radii = bounding_spheres(collision_model)
         self.offset: tuple[int, ...] = tuple(
