@@ -181,6 +181,13 @@ def _spheres(rng: np.random.Generator, count: int, box: tuple, speed: float) -> 
     return [Waypoints(lambda: rng.uniform(lo, hi), rng, period) for _ in range(count)]
 
 
+def _move_spheres(balls: list[robots.Sphere], paths: list[Waypoints], t: float) -> None:
+    """Put each sphere where its path is at time ``t``, with the path's velocity."""
+    for ball, path in zip(balls, paths, strict=True):
+        p, v = path.at(t)
+        ball.set_pose(_pose(p), velocity=v)
+
+
 def panda_world(rng: np.random.Generator) -> _World:
     """Panda: limits / 3–5 moving spheres / hand pose / posture; targets partly out of reach."""
     r = robots.load("panda")
@@ -197,9 +204,7 @@ def panda_world(rng: np.random.Generator) -> _World:
     stack = T.Stack([limit, collision, hand, T.PostureTask(r, r.q0, gain=0.5)])
 
     def move(t: float) -> None:
-        for ball, path in zip(balls, paths, strict=True):
-            p, v = path.at(t)
-            ball.set_pose(_pose(p), velocity=v)
+        _move_spheres(balls, paths, t)
         p, v = target.at(t)
         w, _ = tilt.at(t)
         hand.set_target(pin.SE3(home.rotation @ pin.exp3(w), p), velocity=np.r_[v, 0.0, 0.0, 0.0])
@@ -231,9 +236,7 @@ def humanoid_world(rng: np.random.Generator) -> _World:
     stack = T.Stack([limit, support, collision, feet, hand, T.PostureTask(r, r.q0, gain=1.0)])
 
     def move(t: float) -> None:
-        for ball, path in zip(balls, paths, strict=True):
-            p, v = path.at(t)
-            ball.set_pose(_pose(p), velocity=v)
+        _move_spheres(balls, paths, t)
         p, v = target.at(t)
         hand.set_target(p, velocity=v)
 
@@ -258,9 +261,7 @@ def dual_arm_world(rng: np.random.Generator) -> _World:
     stack = T.Stack([limit, self_collision, collision, hands, T.PostureTask(r, r.q0, gain=0.5)])
 
     def move(t: float) -> None:
-        for ball, path in zip(balls, paths, strict=True):
-            p, v = path.at(t)
-            ball.set_pose(_pose(p), velocity=v)
+        _move_spheres(balls, paths, t)
         for task, target in zip(hands, targets, strict=True):
             p, v = target.at(t)
             task.set_target(p, velocity=v)
@@ -285,9 +286,7 @@ def _reach_world(robot: robots.Robot, rng: np.random.Generator) -> _World:
     stack = T.Stack([limit, collision, hand, T.PostureTask(robot, robot.q0, gain=0.5)])
 
     def move(t: float) -> None:
-        for ball, path in zip(balls, paths, strict=True):
-            p, v = path.at(t)
-            ball.set_pose(_pose(p), velocity=v)
+        _move_spheres(balls, paths, t)
         p, v = target.at(t)
         hand.set_target(p, velocity=v)
 
