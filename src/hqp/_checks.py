@@ -6,11 +6,17 @@ raises the given error class with a message naming what is wrong and where.
 The default error is :class:`hqp.errors.InvalidOptionError`; callers pass
 the class that fits their layer (``InvalidLevelError``, ``InvalidTargetError``,
 ...), always an :class:`hqp.errors.InvalidInputError`.
+
+Numbers must be numbers: strings (``"0.1"``), booleans, complex values and
+object arrays of anything else are refused, not converted (``float()`` and
+``np.array(..., dtype=float)`` would accept all of them, the complex ones by
+dropping their imaginary part).
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,6 +30,7 @@ __all__ = [
     "as_vector",
     "in_interval",
     "non_negative",
+    "number",
     "positive",
     "readonly",
 ]
@@ -41,16 +48,71 @@ def _show(value: object) -> str:
     return repr(value.item()) if isinstance(value, np.generic) else repr(value)
 
 
-def _number(value: object, what: str, error: ErrorClass) -> float:
+#: What an array of each non-numeric dtype kind holds, for messages.
+_NOT_NUMBERS = {
+    "b": "booleans",
+    "c": "complex numbers",
+    "U": "strings",
+    "S": "bytes",
+    "M": "datetimes",
+    "m": "timedeltas",
+    "V": "raw records",
+}
+
+
+def _is_real(value: object) -> bool:
+    """Whether ``value`` is one real number (not a bool, a string or a complex)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def number(value: object, what: str, *, error: ErrorClass = InvalidOptionError) -> float:
+    """``value`` as a float; a bool, a string or an array of several values is refused.
+
+    ``float()`` alone would read ``"0.1"`` as 0.1 and ``True`` as 1.0: a
+    misplaced argument would pass as a number.
+    """
+    if isinstance(value, bool | np.bool_ | str | bytes) or (
+        isinstance(value, np.ndarray) and (value.ndim != 0 or value.dtype.kind not in "iuf")
+    ):
+        raise error(f"{what} must be a number, got {_show(value)}")
     try:
         return float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise error(f"{what} must be a number, got {_show(value)}") from None
 
 
+def _float_array(value: ArrayLike, what: str, error: ErrorClass) -> NDArray[np.float64]:
+    """``value`` as a new float64 array, refusing entries that only convert by accident.
+
+    ``np.array(value, dtype=float)`` alone reads strings (``"1.5"``), booleans
+    and datetimes as numbers and drops the imaginary part of complex numbers;
+    each is refused here, as is an object array holding anything but real
+    numbers (``None`` included).
+    """
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise error(f"{what} is not a numeric array: {exc}") from None
+    kind = a.dtype.kind
+    if kind in _NOT_NUMBERS:
+        raise error(f"{what} is not a numeric array: it holds {_NOT_NUMBERS[kind]}")
+    if kind == "O":
+        for index, entry in np.ndenumerate(a):
+            if not _is_real(entry):
+                at = f" at index {index}" if a.ndim else ""
+                raise error(
+                    f"{what} is not a numeric array: {type(entry).__name__} entry "
+                    f"{_show(entry)[:40]}{at}"
+                )
+    try:
+        return np.array(a, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{what} is not a numeric array: {exc}") from None
+
+
 def positive(value: object, what: str, *, error: ErrorClass = InvalidOptionError) -> float:
     """``value`` as a float if it is finite and > 0, else ``error`` naming ``what``."""
-    x = _number(value, what, error)
+    x = number(value, what, error=error)
     if not (math.isfinite(x) and x > 0.0):
         raise error(f"{what} must be finite and > 0, got {_show(value)}")
     return x
@@ -58,7 +120,7 @@ def positive(value: object, what: str, *, error: ErrorClass = InvalidOptionError
 
 def non_negative(value: object, what: str, *, error: ErrorClass = InvalidOptionError) -> float:
     """``value`` as a float if it is finite and ≥ 0, else ``error`` naming ``what``."""
-    x = _number(value, what, error)
+    x = number(value, what, error=error)
     if not (math.isfinite(x) and x >= 0.0):
         raise error(f"{what} must be finite and ≥ 0, got {_show(value)}")
     return x
@@ -68,7 +130,7 @@ def in_interval(
     value: object, what: str, low: float, high: float, *, error: ErrorClass = InvalidOptionError
 ) -> float:
     """``value`` as a float if ``low ≤ value ≤ high``, else ``error`` naming ``what``."""
-    x = _number(value, what, error)
+    x = number(value, what, error=error)
     if not (low <= x <= high):
         raise error(f"{what} must be in [{low:g}, {high:g}], got {_show(value)}")
     return x
@@ -98,10 +160,7 @@ def as_matrix(
         rows: Required number of rows, if any.
         cols: Required number of columns, if any.
     """
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise error(f"{what} is not a numeric array: {exc}") from None
+    a = _float_array(value, what, error)
     if a.ndim != 2:
         raise error(f"{what} must be 2-D (rows, columns), got shape {a.shape}")
     if rows is not None and a.shape[0] != rows:
@@ -121,10 +180,11 @@ def as_vector(
     error: ErrorClass = InvalidOptionError,
     size: int | None = None,
     allow_inf: bool = False,
+    broadcast: bool = True,
 ) -> NDArray[np.float64]:
     """Return ``value`` as a float64 vector (NaN never allowed), or raise ``error``.
 
-    A scalar is broadcast to ``size`` when ``size`` is given.
+    A scalar is broadcast to ``size`` when ``size`` is given (and ``broadcast``).
 
     Args:
         value: Array-like with one dimension, or a scalar.
@@ -132,12 +192,11 @@ def as_vector(
         error: Exception class to raise.
         size: Required length, if any.
         allow_inf: Whether ±inf entries are allowed (bounds).
+        broadcast: Whether a scalar stands for ``size`` copies of itself;
+            ``False`` refuses it (a vector whose entries differ in meaning).
     """
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise error(f"{what} is not a numeric array: {exc}") from None
-    if a.ndim == 0 and size is not None:
+    a = _float_array(value, what, error)
+    if a.ndim == 0 and size is not None and broadcast:
         a = np.full(size, float(a))
     if a.ndim != 1:
         raise error(f"{what} must be 1-D, got shape {a.shape}")

@@ -107,7 +107,11 @@ def check_solver(name: object) -> str:
     """
     installed = installed_solvers()
     if not isinstance(name, str) or name not in installed:
-        hint = " (supported but not installed)" if name in SOLVER_SPECS else ""
+        hint = (
+            " (supported but not installed)"
+            if isinstance(name, str) and name in SOLVER_SPECS
+            else ""
+        )
         raise UnknownSolverError(
             f"QP solver {name!r} is not available{hint}; installed solvers: {list(installed)}"
         )

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from hqp._checks import as_vector, in_interval, non_negative, positive
+from hqp._checks import as_vector, in_interval, non_negative, number, positive
 from hqp._threads import blas_threads
 from hqp.backends._equality import INEQUALITY_NOTE, solve_with_active_set
 from hqp.backends.augmented import augmented
@@ -111,7 +111,7 @@ def solve(
         InvalidOptionError: An option out of range or not taken by ``backend``.
     """
     levels = _check_levels(levels)
-    if backend not in BACKENDS:
+    if not isinstance(backend, str) or backend not in BACKENDS:
         raise UnknownBackendError(f"unknown backend {backend!r}; choose one of {list(BACKENDS)}")
     given = {
         k
@@ -120,7 +120,7 @@ def solve(
             "damping": damping,
             "priority_weights": priority_weights,
             "alpha": alpha,
-            "kernel": None if kernel == "auto" else kernel,
+            "kernel": None if isinstance(kernel, str) and kernel == "auto" else kernel,
         }.items()
         if v is not None
     }
@@ -131,7 +131,11 @@ def solve(
             f"backend {backend!r} does not take {sorted(extra)}; it takes {takes}"
         )
     tolerance = positive(tolerance, "tolerance")
-    phi = None if phi_dot is None else as_vector(phi_dot, "phi_dot", size=levels[0].n)
+    phi = (
+        None
+        if phi_dot is None
+        else as_vector(phi_dot, "phi_dot", size=levels[0].n, broadcast=False)
+    )
 
     notes: list[str] = []
     if backend == "hqp":
@@ -220,7 +224,7 @@ KERNELS: tuple[str, ...] = ("auto", "compiled", "python")
 
 def _use_kernel(kernel: object, solver: str | None) -> bool:
     """Whether backend ``"hqp"`` runs the compiled kernel (see :func:`solve`)."""
-    if kernel not in KERNELS:
+    if not isinstance(kernel, str) or kernel not in KERNELS:
         raise InvalidOptionError(f"unknown kernel {kernel!r}; choose one of {list(KERNELS)}")
     if kernel == "python":
         return False
@@ -253,8 +257,11 @@ _KERNEL_AVAILABLE: bool | None = None
 
 
 def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:
-    """Backend ``"hqp"``'s damping: one λ ≥ 0, or one per level."""
-    if np.ndim(damping) == 0:
+    """Backend ``"hqp"``'s damping: one λ ≥ 0, or one per level (a list, tuple or array)."""
+    per_level = isinstance(damping, list | tuple) or (
+        isinstance(damping, np.ndarray) and damping.ndim > 0
+    )
+    if not per_level:  # one number (a string, a bool or a dict is refused there)
         return non_negative(damping, "damping")
     values = tuple(damping)
     if len(values) != k:
@@ -308,8 +315,12 @@ def _projector_method(
         weights = tuple(10.0**i for i in range(len(levels)))
     else:
         try:
-            weights = tuple(float(w) for w in priority_weights)
-        except (TypeError, ValueError):
+            if isinstance(priority_weights, str | bytes):
+                raise TypeError  # a string is a sequence, of characters
+            weights = tuple(
+                number(w, f"priority_weights[{i}]") for i, w in enumerate(priority_weights)
+            )
+        except TypeError:
             raise InvalidOptionError(
                 f"priority_weights must be a sequence of numbers, got {priority_weights!r}"
             ) from None
