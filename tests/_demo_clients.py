@@ -22,6 +22,7 @@ benchmarks/bench_demo_load.py.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -456,3 +457,215 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+# ------------------------------------------------------------------ real browser tabs
+@dataclass
+class TabLoadResult:
+    """What :func:`browser_tab_load` did and measured."""
+
+    report: LoopReport
+    tabs: int  # open at once
+    opened: int  # page loads in all (the reopened ones and the last new tab too)
+    drags: int  # drags started with the real mouse
+    closed_mid_drag: int
+    updates: int  # drag updates the server handled
+    load_seconds: list[float]  # per page: goto until the robot and gizmos are mounted
+    new_tab_seconds: float  # the last new tab: goto until its drag moved the hand
+
+    def __str__(self) -> str:
+        loads = sorted(self.load_seconds)
+        return (
+            f"{self.tabs} tabs open at once, {self.opened} page loads (median "
+            f"{loads[len(loads) // 2]:.1f} s, max {loads[-1]:.1f} s), {self.drags} mouse drags "
+            f"({self.closed_mid_drag} tabs closed mid-drag and reopened), {self.updates} drag "
+            f"updates handled; a new tab dragged the hand in {self.new_tab_seconds:.1f} s; "
+            f"{self.report}"
+        )
+
+
+def browser_tab_load(
+    app: Any,
+    browser: Any,
+    *,
+    tabs: int = 10,
+    dragging: int = 6,
+    closing: int = 5,
+    rounds: int = 1,
+    steps: int = 6,
+    log: Callable[[str], None] = lambda _text: None,
+) -> TabLoadResult:
+    """Open ``tabs`` Chromium pages at once on a running demo, drag, close mid-drag, reopen.
+
+    Each round: ``dragging`` of the tabs press the target's z arrow with the real mouse
+    (every tab's camera starts 1.3 m from the target), move in interleaved ``steps``,
+    each tab its own distance up; after half of them the first
+    ``closing`` tabs are closed with the button down, the others release; then as
+    many new tabs are opened and wait for the scene. At the end one more tab opens,
+    drags the target up and the hand must follow. The loop is measured from the first
+    page load to the end (:class:`LoopWindow`).
+
+    Needs tests/e2e on ``sys.path`` (viser_harness) and a Playwright ``browser``.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "e2e"))
+    import numpy as np
+    from viser_harness import (
+        PinholeCamera,
+        canvas_box,
+        gizmo_arrow_point,
+        wait_for_frames,
+        wait_for_scene_nodes,
+    )
+
+    server = app.server
+    url = f"http://127.0.0.1:{server.get_port()}/"
+    target = app.targets[0].gizmo
+    nodes = [target.name, *(o.gizmo.name for o in app.obstacles), f"{app._base}/robot/visual"]
+    counter = itertools.count()
+    handled = [0]
+
+    @target.on_update
+    async def _(event: Any) -> None:
+        if event.phase == "update":
+            handled[0] += 1
+
+    def open_tab(big: bool = False) -> tuple[Any, Any]:
+        # A distinct width per tab: its client is the one reporting that canvas width.
+        # Tabs that drag get a 960x540 page (a ~300x540 canvas between the panels);
+        # the others 720x360: ten software-rendered canvases share two cores.
+        k = next(counter) % 30
+        width, height = (960 + 8 * k, 540) if big else (720 + 8 * k, 360)
+        context = browser.new_context(viewport={"width": width, "height": height})
+        page = context.new_page()
+        page.goto(url, wait_until="commit")
+        return context, page
+
+    def mounted(page: Any, t0: float) -> float:
+        wait_for_scene_nodes(page, nodes, timeout=120.0)
+        return time.monotonic() - t0
+
+    def client_of(page: Any) -> Any:
+        width = round(canvas_box(page).width)
+        return wait_until(
+            lambda: next(
+                (c for c in server.get_clients().values() if c.camera.image_width == width), None
+            ),
+            30.0,
+            f"no client reports a {width} px wide canvas",
+        )
+
+    # Every tab starts with its camera 1.3 m from the target (posing each one from the
+    # server and waiting for its echo takes ~20 s a tab when ten share two cores).
+    look_at = np.array(target.position)
+    eye = look_at + np.array([0.9, -0.9, 0.35])
+    server.initial_camera.position = tuple(eye)
+    server.initial_camera.look_at = tuple(look_at)
+    server.initial_camera.up = (0.0, 0.0, 1.0)
+
+    def camera_of(page: Any) -> Any:
+        client = client_of(page)
+        wait_until(
+            lambda: np.allclose(client.camera.position, eye, atol=1e-3),
+            30.0,
+            lambda: f"a tab's camera is at {client.camera.position}, not {eye}",
+        )
+        return PinholeCamera.from_client(client, canvas_box(page))
+
+    loads: list[float] = []
+    drags = closed = 0
+    window = LoopWindow(app).start()
+    t0 = time.monotonic()
+
+    def note(text: str) -> None:
+        log(f"{time.monotonic() - t0:6.1f} s  {text}; loop {app.snapshot().rate_hz:.0f} Hz")
+
+    # All at once, then wait for all; the dragging tabs first in the list.
+    open_tabs = [open_tab(big=i < dragging) for i in range(tabs)]
+    loads += [mounted(page, t0) for _, page in open_tabs]
+    wait_until(lambda: len(server.get_clients()) == tabs, 30.0, f"{tabs} clients")
+    note(f"{tabs} tabs mounted the scene")
+    for round_ in range(rounds):
+        start = np.array(target.position)
+        wxyz = tuple(float(v) for v in target.wxyz)
+        grab = gizmo_arrow_point(start, wxyz, "z", float(target.scale))
+        pressed = []
+        for i, (_, page) in enumerate(open_tabs[:dragging]):
+            cam = camera_of(page)
+            p = np.array(cam.project(grab))
+            up = cam.screen_direction(grab, (0.0, 0.0, 1.0))
+            page.mouse.move(*p)
+            wait_for_frames(page)
+            page.mouse.down()
+            pressed.append((page, p, up * (20.0 + 4.0 * i)))  # each tab its own distance
+        drags += len(pressed)
+        note(f"round {round_ + 1}: {len(pressed)} tabs pressed the target's arrow")
+        for step in range(1, steps + 1):
+            if step == steps // 2:  # mid-drag: the first `closing` tabs go, button down
+                for context, _ in open_tabs[:closing]:
+                    context.close()
+                pressed = pressed[closing:]
+                closed += closing
+            for page, p, delta in pressed:
+                page.mouse.move(*(p + delta * step / steps))
+        for page, _, _ in pressed:
+            page.mouse.up()
+        wait_until(
+            lambda: len(server.get_clients()) == tabs - closing, 15.0, "closed tabs still there"
+        )
+        wait_until(
+            lambda: not server.scene._active_transform_drag_handles, 5.0, "drags left behind"
+        )
+        note(f"round {round_ + 1}: {closing} tabs closed mid-drag, {len(pressed)} released")
+        t1 = time.monotonic()
+        reopened = [open_tab(big=True) for _ in range(closing)]
+        loads += [mounted(page, t1) for _, page in reopened]
+        # The reopened tabs (big) drag next round, with the one that released.
+        open_tabs = reopened + open_tabs[closing:]
+        wait_until(lambda: len(server.get_clients()) == tabs, 30.0, f"{tabs} clients again")
+        note(f"round {round_ + 1}: {closing} tabs reopened")
+
+    # A new tab gets a working scene: its drag of the target moves the hand.
+    t2 = time.monotonic()
+    context, page = open_tab(big=True)
+    loads.append(mounted(page, t2))
+    note("a new tab mounted the scene")
+    start = np.array(target.position)
+    wxyz = tuple(float(v) for v in target.wxyz)
+    cam = camera_of(page)
+    grab = gizmo_arrow_point(start, wxyz, "z", float(target.scale))
+    p = np.array(cam.project(grab))
+    page.mouse.move(*p)
+    wait_for_frames(page)
+    page.mouse.down()
+    page.mouse.move(*(p + 40.0 * cam.screen_direction(grab, (0.0, 0.0, 1.0))), steps=8)
+    page.wait_for_timeout(50)
+    page.mouse.up()
+    drags += 1
+    wait_until(lambda: target.position[2] - start[2] > 0.05, 10.0, "the new tab's drag")
+    goal = np.array(target.position)
+    wait_until(
+        lambda: np.allclose(app.scene.targets[0].task.target.translation, goal, atol=1e-9),
+        5.0,
+        "the new tab's drag never reached the task",
+    )
+    ee = app.scene.robot.ee_frame
+    wait_until(
+        lambda: np.linalg.norm(app.state().position(ee) - goal) < 0.01,
+        15.0,
+        lambda: f"hand at {app.state().position(ee)}, target {goal}",
+    )
+    new_tab = time.monotonic() - t2
+    report = window.stop()
+    note("the new tab's drag moved the hand")
+    for ctx, _ in [*open_tabs, (context, page)]:
+        ctx.close()
+    return TabLoadResult(
+        report=report,
+        tabs=tabs,
+        opened=len(loads),
+        drags=drags,
+        closed_mid_drag=closed,
+        updates=handled[0],
+        load_seconds=loads,
+        new_tab_seconds=new_tab,
+    )
