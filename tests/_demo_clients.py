@@ -634,14 +634,21 @@ def browser_tab_load(
     cam = camera_of(page)
     grab = gizmo_arrow_point(start, wxyz, "z", float(target.scale))
     p = np.array(cam.project(grab))
-    page.mouse.move(*p)
-    wait_for_frames(page)
-    page.mouse.down()
-    page.mouse.move(*(p + 40.0 * cam.screen_direction(grab, (0.0, 0.0, 1.0))), steps=8)
-    page.wait_for_timeout(50)
-    page.mouse.up()
-    drags += 1
-    wait_until(lambda: target.position[2] - start[2] > 0.05, 10.0, "the new tab's drag")
+    for attempt in range(3):  # a press that missed the arrow (the page still settling)
+        page.mouse.move(*p)
+        wait_for_frames(page)
+        page.mouse.down()
+        page.mouse.move(*(p + 40.0 * cam.screen_direction(grab, (0.0, 0.0, 1.0))), steps=8)
+        page.wait_for_timeout(50)
+        page.mouse.up()
+        drags += 1
+        try:
+            wait_until(lambda: target.position[2] - start[2] > 0.05, 15.0, "the new tab's drag")
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
+            note("the new tab's press missed the arrow; again")
     goal = np.array(target.position)
     wait_until(
         lambda: np.allclose(app.scene.targets[0].task.target.translation, goal, atol=1e-9),

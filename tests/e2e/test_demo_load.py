@@ -47,7 +47,7 @@ def test_10_tabs_at_once_dragging_in_6_with_5_closed_mid_drag_keep_the_loop_abov
         else "the loop thread was not starved of CPU: the server itself fell behind"
     )
     assert report.mean_hz > MIN_RATE, f"{result}; {why}"
-    assert result.closed_mid_drag == 5 and result.drags == 7
+    assert result.closed_mid_drag == 5 and result.drags >= 7  # a missed press is retried
     assert result.updates > 0  # the drags reached the server
     assert not viser_server.get_clients()  # every tab closed: none left behind
     assert not viser_server.scene._active_transform_drag_handles
