@@ -316,3 +316,20 @@ def test_a_kernel_name_in_an_array_is_refused_as_an_unknown_kernel():
 def test_a_solver_name_in_a_list_is_refused_as_an_unknown_solver_not_a_type_error():
     with pytest.raises(hqp.UnknownSolverError, match=r"QP solver \['daqp'\] is not available"):
         hqp.solve(LEVELS, "hqp", solver=["daqp"], kernel="python")
+
+
+@pytest.mark.parametrize("seed", [15, 25])
+def test_a_level_with_rows_scaled_by_1e8_is_solved_at_once_not_ground_by_the_fallbacks(seed):
+    # Seed 15: a 51-column first level with rows scaled by 3.5e8 (its QP's Hessian
+    # 1.6e17). Against absolute tolerances DAQP and quadprog gave up at once and
+    # ProxQP ran for more than 10 minutes per call; the QP is now equilibrated
+    # (objective and rows to unit scale) before a solver sees it.
+    case = _fuzz.hierarchy_case(seed)
+    config = _fuzz.Config("hqp/python/daqp", "hqp", "python", "daqp")
+    outcome = _fuzz.run(case, config)
+    assert outcome.error is None and outcome.wall < 5.0
+    assert np.isfinite(outcome.solution.x).all()
+    assert not [r for r in outcome.solution.levels if r.status == "solver_failure"]
+    assert _fuzz.check_valid(case, outcome) == []
+    compiled = _fuzz.run(case, _fuzz.Config("hqp/compiled", "hqp", "compiled"))
+    assert _fuzz.check_lexicographic(case, [outcome, compiled]) == []

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import hqp
+import hqp.formulas  # a sub-package: imported by name, not by "import hqp" alone
 
 
 def test_pinv_satisfies_the_moore_penrose_identities():

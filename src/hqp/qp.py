@@ -153,11 +153,43 @@ def solve_qp(
     if A is not None and A.shape[0] == 0:
         A = b = None
     installed = installed_solvers()
+    scaled = _equilibrate(P, q, G, h, A, b)
     for name in (solver, *(s for s in FALLBACK_SOLVERS if s != solver and s in installed)):
-        x = _solve_with(P, q, G, h, A, b, name)
+        x = _solve_with(*scaled, name)
         if x is not None:
             return polish(P, q, G, h, A, b, x), name
     return None, None
+
+
+def _equilibrate(
+    P: np.ndarray,
+    q: np.ndarray,
+    G: np.ndarray | None,
+    h: np.ndarray | None,
+    A: np.ndarray | None,
+    b: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, Any, Any, Any, Any]:
+    """The same QP (same minimiser, same feasible set) with unit-scale data.
+
+    The objective is divided by ``max(1, |P|, |q|)`` and every constraint row
+    by its largest entry. The solvers' tolerances and the KKT check are
+    absolute: a level whose rows carry a scale of 1e8 has a Hessian of 1e16,
+    which no solver meets to 1e-7 (DAQP and quadprog gave up at once, ProxQP
+    then ran for minutes), while the scaled problem is an ordinary one.
+    """
+    s = max(1.0, float(np.abs(P).max(initial=0.0)), float(np.abs(q).max(initial=0.0)))
+    P, q = P / s, q / s
+
+    def rows(M: np.ndarray | None, v: np.ndarray | None) -> tuple[Any, Any]:
+        if M is None:
+            return M, v
+        r = np.abs(M).max(axis=1, initial=0.0)
+        r[r == 0.0] = 1.0  # a zero row stays as it is
+        return M / r[:, None], v / r
+
+    G, h = rows(G, h)
+    A, b = rows(A, b)
+    return P, q, G, h, A, b
 
 
 #: Inequality rows within this of their bound at a solver's answer are tried as active
