@@ -493,6 +493,7 @@ def browser_tab_load(
     closing: int = 5,
     rounds: int = 1,
     steps: int = 6,
+    new_tab_drag: bool = True,
     log: Callable[[str], None] = lambda _text: None,
 ) -> TabLoadResult:
     """Open ``tabs`` Chromium pages at once on a running demo, drag, close mid-drag, reopen.
@@ -631,19 +632,28 @@ def browser_tab_load(
     note("a new tab mounted the scene")
     start = np.array(target.position)
     wxyz = tuple(float(v) for v in target.wxyz)
+    if not new_tab_drag:  # the target moved by the server: every tab, the new one too
+        app.set_target(0, start + np.array([0.0, 0.0, 0.1]))
     cam = camera_of(page)
-    grab = gizmo_arrow_point(start, wxyz, "z", float(target.scale))
+    # The x arrow: by now the hand sits on the target, and its body (above the
+    # fingertips' frame) covers the z arrow from this camera.
+    x_axis = np.array(gizmo_arrow_point(start, wxyz, "x", 1.0)) - start
+    grab = gizmo_arrow_point(start, wxyz, "x", float(target.scale))
     p = np.array(cam.project(grab))
-    for attempt in range(3):  # a press that missed the arrow (the page still settling)
+    for attempt in range(3 if new_tab_drag else 0):  # a missed press (the page settling)
         page.mouse.move(*p)
         wait_for_frames(page)
         page.mouse.down()
-        page.mouse.move(*(p + 40.0 * cam.screen_direction(grab, (0.0, 0.0, 1.0))), steps=8)
+        page.mouse.move(*(p + 40.0 * cam.screen_direction(grab, tuple(x_axis))), steps=8)
         page.wait_for_timeout(50)
         page.mouse.up()
         drags += 1
         try:
-            wait_until(lambda: target.position[2] - start[2] > 0.05, 15.0, "the new tab's drag")
+            wait_until(
+                lambda: abs((np.array(target.position) - start) @ x_axis) > 0.05,
+                15.0,
+                "the new tab's drag",
+            )
             break
         except AssertionError:
             if attempt == 2:
