@@ -13,30 +13,13 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from _demo_clients import listening_addresses
 
 import hqp
 from hqp import cli
 from hqp.demos import cli as demo_cli
 
 SCENES = ("panda", "planar", "dual_arm", "humanoid", "skiing", "legged", "torque", "cspace")
-
-
-def listening_addresses(port: int) -> set[str]:
-    """Addresses with a socket in LISTEN state on ``port`` (Linux /proc/net/tcp{,6})."""
-    found = set()
-    for table, width in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
-        for line in Path(table).read_text().splitlines()[1:]:
-            local, state = line.split()[1], line.split()[3]
-            address, port_hex = local.split(":")
-            if state != "0A" or int(port_hex, 16) != port:
-                continue
-            raw = bytes.fromhex(address)
-            if width == 8:
-                found.add(".".join(str(b) for b in raw[::-1]))
-            else:  # four little-endian 32-bit words
-                words = [raw[i : i + 4][::-1] for i in range(0, 16, 4)]
-                found.add(b"".join(words).hex())
-    return found
 
 
 def test_hqp_help_names_the_demo_command(capsys):
