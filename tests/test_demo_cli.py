@@ -140,3 +140,27 @@ def test_hqp_demo_refuses_a_broken_stack_file_with_status_2_naming_file_and_key_
     assert cli.main(["demo", "--stack", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("hqp demo: ") and "bad.yaml: tasks: expected at least one task" in err
+
+
+def test_ctrl_c_stops_a_demo_started_with_sigint_ignored():
+    # A background job (or a parent ignoring SIGINT, as the full test run's did) hands the
+    # demo an ignored SIGINT: Python then installs no KeyboardInterrupt and Ctrl-C hung it.
+    script = Path(sys.executable).with_name("hqp")
+    process = subprocess.Popen(
+        [str(script), "demo", "planar", "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and "running at" not in process.stdout.readline():
+            pass
+        process.send_signal(signal.SIGINT)
+        rest, _ = process.communicate(timeout=10)
+        assert process.returncode == 0 and "hqp demo stopped" in rest
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()

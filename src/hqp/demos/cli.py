@@ -150,6 +150,10 @@ def run_demo(args: argparse.Namespace, *, stop: threading.Event | None = None) -
             backend=args.backend, animate=args.animate or args.measure is not None,
             light_rendering=not args.full_rendering, stack=args.stack,
         )  # fmt: skip
+        if threading.current_thread() is threading.main_thread():
+            # Before saying where it runs: Ctrl-C works from here on, even in a
+            # process started with SIGINT ignored (see _wait).
+            signal.signal(signal.SIGINT, signal.default_int_handler)
         url_host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
         print(
             f"hqp demo '{app.scene.name}' running at http://{url_host}:{server.get_port()}/",
@@ -181,10 +185,17 @@ def _wait(stop: threading.Event) -> None:
     """Sleep until ``stop`` is set, SIGTERM arrives or Ctrl-C (KeyboardInterrupt) is pressed."""
     previous = None
     if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+        previous = (
+            signal.signal(signal.SIGTERM, lambda *_: stop.set()),
+            # A process started with SIGINT ignored (from a background job, or by a
+            # parent that ignores it) would not stop on Ctrl-C: Python then installs
+            # no KeyboardInterrupt handler.
+            signal.signal(signal.SIGINT, signal.default_int_handler),
+        )
     try:
         while not stop.wait(0.5):
             pass
     finally:
         if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGTERM, previous[0])
+            signal.signal(signal.SIGINT, previous[1])
