@@ -42,6 +42,9 @@ import zstandard
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+sys.path.insert(0, str(Path(__file__).resolve().parent / "e2e"))  # the browser harness
+from viser_harness import wait_until as _harness_wait_until
+
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 
 # What the page sends first: viser registers a client on its first camera message.
@@ -361,15 +364,7 @@ class LoopWindow:
 
 def wait_until(predicate: Callable[[], Any], timeout: float, message: str | Callable[[], str]):
     """Poll ``predicate`` every 10 ms until truthy (returned); fail with ``message``."""
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            text = message() if callable(message) else message
-            raise AssertionError(f"after {timeout:g} s: {text}")
-        time.sleep(0.01)
+    return _harness_wait_until(predicate, timeout, message, interval=0.01)
 
 
 # ------------------------------------------------------------------ separate processes

@@ -466,6 +466,15 @@ def run_flood(demo, seconds: float, rate: float = 0.0):
     return json.loads(out.strip().splitlines()[-1]), handled[0], report, samples
 
 
+def _rss_growth(samples: list[tuple[float, float]]) -> float:
+    """Rise of the resident memory (MB) after the first second over its lowest in that second.
+
+    A peak inside the first second that is given back (the allocator freeing what an
+    earlier test left) is not growth.
+    """
+    return max(r for t, r in samples if t >= 1.0) - min(r for t, r in samples if t < 1.0)
+
+
 def test_a_drag_stream_of_400_updates_a_second_is_all_handled_and_coalesced_with_flat_memory(
     demo,
 ):
@@ -478,7 +487,7 @@ def test_a_drag_stream_of_400_updates_a_second_is_all_handled_and_coalesced_with
         1.0,
         "the last update of the stream did not reach the task within 1 s (a backlog)",
     )
-    growth = max(r for _, r in samples) - min(r for t, r in samples if t < 1.0)
+    growth = _rss_growth(samples)
     buffer = demo.server._websock_server._broadcast_buffer
     print(
         f"\n400 updates/s: {sent['sent']} updates in {sent['seconds']:.1f} s, {handled} handled;"
@@ -502,7 +511,7 @@ def test_an_unpaced_flood_of_drag_updates_is_slowed_then_closed_and_the_loop_sta
     watcher = FakeTab(port_of(demo), keep=False)
     assert watcher.replayed.wait(10.0)
     sent, handled, report, samples = run_flood(demo, 10.0)  # as fast as it can, for 10 s
-    growth = max(r for _, r in samples) - min(r for t, r in samples if t < 1.0)
+    growth = _rss_growth(samples)
     print(
         f"\nunpaced flood: {sent['sent']} updates written in {sent['seconds']:.1f} s "
         f"({sent['rate']:.0f}/s), {handled} handled, closed {sent['closed']}; {report}; "
