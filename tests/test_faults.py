@@ -15,11 +15,11 @@ import logging
 import numpy as np
 import pinocchio as pin
 import pytest
-import qpsolvers
 from _robot_fixtures import robot
 
 import hqp
 from hqp import control, robots
+from hqp import qp as hqp_qp
 from hqp import tasks as T
 
 DT = 0.01
@@ -187,16 +187,16 @@ def test_a_qp_solver_returning_garbage_is_refused_and_a_fallback_solves_the_leve
     ball.set_pose(pin.SE3(np.eye(3), hand + np.array([0.09, -0.05, -0.05])))
     reference = ctrl.step(q)
     assert "qp" in [lv.method for lv in reference.solution.levels]
-    real = qpsolvers.solve_problem
+    # hqp calls ProxQP through proxsuite's QP object (hqp.qp._solve_proxqp).
+    real = hqp_qp._solve_proxqp
     rng = np.random.default_rng(0)
 
-    def garbage(problem, solver, **kwargs):
-        solution = real(problem, solver, **kwargs)
-        if solver == "proxqp":
-            solution.x = rng.standard_normal(solution.x.shape) * 10.0
+    def garbage(problem, settings):
+        solution = real(problem, settings)
+        solution.x = rng.standard_normal(solution.x.shape) * 10.0
         return solution
 
-    monkeypatch.setattr(qpsolvers, "solve_problem", garbage)
+    monkeypatch.setattr(hqp_qp, "_solve_proxqp", garbage)
     _, _, ball2, ctrl2 = _panda_loop(kernel="python", solver="proxqp")
     ball2.set_pose(ball.pose)
     step = ctrl2.step(q)

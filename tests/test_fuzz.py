@@ -14,6 +14,8 @@ size=..., max_levels=...)`` rebuilds exactly.
 
 from __future__ import annotations
 
+import logging
+import time
 import warnings
 
 import _fuzz
@@ -333,3 +335,86 @@ def test_a_level_with_rows_scaled_by_1e8_is_solved_at_once_not_ground_by_the_fal
     assert _fuzz.check_valid(case, outcome) == []
     compiled = _fuzz.run(case, _fuzz.Config("hqp/compiled", "hqp", "compiled"))
     assert _fuzz.check_lexicographic(case, [outcome, compiled]) == []
+
+
+# The fuzz findings of the scaling issue: each failed on the code before its fix.
+
+#: The issue's level: a row of scale 1e8 beside one of scale 1 and an inequality.
+SCALED_LEVEL = dict(A=np.diag([1e8, 1.0]), b=[1e8, 1.0], C=[[1.0, 1.0]], upper=0.5)
+
+
+@pytest.mark.parametrize("solver", hqp.installed_solvers())
+@pytest.mark.parametrize("kernel", ["compiled", "python"])
+def test_a_level_scaled_by_1e8_beside_a_unit_row_is_solved_by_every_solver(kernel, solver):
+    # Before: 7 s of CPU (16 s at 3e8), status solver_failure and x = [0, 0] on
+    # every solver. The level's inequality is a task row like the others (its
+    # slack is minimised), so x1 = 1 and the rest is traded at the 1e-16 of the
+    # level's scale that the 1e16 Hessian leaves.
+    start = time.process_time()
+    sol = hqp.solve([hqp.Level(**SCALED_LEVEL)], kernel=kernel, solver=solver)
+    assert time.process_time() - start < 1.0
+    assert sol.levels[0].status == "best_effort"
+    assert abs(sol.x[0] - 1.0) < 1e-7
+    assert np.isfinite(sol.x).all() and abs(sol.x[1]) < 1.0
+
+
+@pytest.mark.parametrize("seed", [179, 246, 493])
+def test_proxqp_named_for_the_reference_cascade_stops_at_its_iteration_cap(seed):
+    # Seeds that ran past 120 s a case (one ProxQP call 1.7-1.9 s, 8 a case):
+    # ProxQP's default caps (10,000 outer iterations of up to 1,500 inner) are
+    # now 200 and 100, and a level it cannot solve goes to the exact fallbacks.
+    case = _fuzz.hierarchy_case(seed)
+    outcome = _fuzz.run(case, _fuzz.Config("hqp/python/proxqp", "hqp", "python", "proxqp"))
+    assert outcome.error is None and outcome.cpu < 2.0
+    assert _fuzz.check_valid(case, outcome) == []
+
+
+@pytest.mark.parametrize(("solver", "seed"), [("osqp", 341), ("clarabel", 79)])
+def test_a_first_order_solver_that_fails_a_level_hands_it_over_once_not_sixty_times(solver, seed):
+    # Before: a failed call started a proximal loop of up to 60 calls of the
+    # same solver, each to its iteration cap (over 120 s a case).
+    case = _fuzz.hierarchy_case(seed)
+    outcome = _fuzz.run(case, _fuzz.Config(f"hqp/python/{solver}", "hqp", "python", solver))
+    assert outcome.error is None and outcome.cpu < 2.0
+    assert _fuzz.check_valid(case, outcome) == []
+
+
+@pytest.mark.parametrize(
+    ("backend", "options", "option"),
+    [
+        ("hqp", {"tolerance": None}, "tolerance"),
+        ("hqp", {"tolerance": "1e-6"}, "tolerance"),
+        ("successive", {"alpha": "half"}, "alpha"),
+        ("successive", {"alpha": [0.5]}, "alpha"),
+        ("hqp", {"damping": 10**400}, "damping"),
+    ],
+)
+def test_an_option_of_the_wrong_type_is_refused_with_the_librarys_error(backend, options, option):
+    with pytest.raises(hqp.InvalidOptionError, match=option) as info:
+        hqp.solve([hqp.Level(A=np.eye(3), b=np.ones(3))], backend, **options)
+    assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize("name", ["A", "b"])
+def test_an_integer_beyond_the_float_range_is_refused_not_an_overflow_error(name):
+    arrays = {"A": [[1.0]], "b": [0.0]}
+    arrays[name] = [[10**400]] if name == "A" else [10**400]
+    match = f"{name} is not a numeric array: .*float range"
+    with pytest.raises(hqp.InvalidLevelError, match=match):
+        hqp.Level(**arrays)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "clarabel", "proxqp"])
+def test_solver_warnings_go_to_the_hqp_logger_not_the_console(solver, caplog):
+    # Before: qpsolvers' and osqp's deprecation warnings, OSQP's "dual
+    # infeasible" and Clarabel's "AlmostSolved" reached the user's console.
+    if solver not in hqp.installed_solvers():
+        pytest.fail(f"{solver} is a dependency of hqp[dev] and must be installed")
+    level = hqp.Level(**SCALED_LEVEL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with caplog.at_level(logging.DEBUG, logger="hqp"):
+            sol = hqp.solve([level, level], kernel="python", solver=solver)
+    assert np.isfinite(sol.x).all()
+    if solver == "osqp":
+        assert any("QP solver 'osqp'" in r.getMessage() for r in caplog.records)

@@ -77,6 +77,8 @@ def number(value: object, what: str, *, error: ErrorClass = InvalidOptionError) 
         raise error(f"{what} must be a number, got {_show(value)}")
     try:
         return float(value)  # type: ignore[arg-type]
+    except OverflowError:  # an int such as 10**400
+        raise error(f"{what} is beyond the float range, got {_show(value)[:40]}") from None
     except (TypeError, ValueError):
         raise error(f"{what} must be a number, got {_show(value)}") from None
 
@@ -106,6 +108,10 @@ def _float_array(value: ArrayLike, what: str, error: ErrorClass) -> NDArray[np.f
                 )
     try:
         return np.array(a, dtype=float)
+    except OverflowError:  # Python ints such as 10**400 have no float
+        raise error(
+            f"{what} is not a numeric array: it holds an int beyond the float range"
+        ) from None
     except (TypeError, ValueError) as exc:
         raise error(f"{what} is not a numeric array: {exc}") from None
 

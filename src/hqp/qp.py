@@ -2,9 +2,9 @@
 
 The cascade's level QPs are convex but often only semidefinite (fewer task
 rows than free variables). Solvers that accept semidefinite Hessians
-(ProxQP, OSQP, ...) get the problem as is, and fall back to the loop below
-if they fail on it. Solvers that need a strictly convex problem (quadprog,
-DAQP) always get it through a proximal-point loop:
+(ProxQP, OSQP, ...) get the problem as is, once, with capped iterations; if
+they fail on it, the exact fallbacks get it. Solvers that need a strictly
+convex problem (quadprog, DAQP) always get it through a proximal-point loop:
 ``min f(z) + μ/2 ||z − z_j||²`` is solved repeatedly with ``z_j`` the previous
 iterate and μ shrinking, which converges to a minimiser of ``f`` itself, so
 the level's optimum is not biased by the regularisation.
@@ -12,6 +12,8 @@ the level's optimum is not biased by the regularisation.
 
 from __future__ import annotations
 
+import logging
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,6 +22,8 @@ import qpsolvers
 import scipy.sparse as sp
 
 from hqp.errors import UnknownSolverError
+
+_log = logging.getLogger(__name__)
 
 #: Solver used by backend ``"hqp"`` when none is given.
 DEFAULT_SOLVER = "proxqp"
@@ -45,14 +49,20 @@ class SolverSpec:
 SOLVER_SPECS: dict[str, SolverSpec] = {
     # ProxQP stops on primal/dual residuals alone unless told to check the gap;
     # unchecked, its gap is ~2e-7 on a control tick and the KKT check refuses it.
+    # Called through proxsuite's dense QP object (see _solve_proxqp): qpsolvers
+    # cannot pass max_iter_in, and the default caps (10,000 outer iterations,
+    # each up to 1,500 inner) let one badly conditioned level QP run for
+    # minutes. Of 301 fuzzed level QPs that ProxQP solves, 99 % need at most
+    # 140 outer iterations; a level that needs more goes to the exact fallbacks.
     "proxqp": SolverSpec(
         {
             "eps_abs": 1e-10,
             "eps_rel": 0.0,
-            "backend": "dense",
             "check_duality_gap": True,
             "eps_duality_gap_abs": 1e-10,
             "eps_duality_gap_rel": 0.0,
+            "max_iter": 200,
+            "max_iter_in": 100,
         }
     ),
     # Polishing off: OSQP 1.x prints a line on every solve where polishing finds
@@ -63,7 +73,7 @@ SOLVER_SPECS: dict[str, SolverSpec] = {
         {
             "eps_abs": 1e-10,
             "eps_rel": 1e-10,
-            "max_iter": 200_000,
+            "max_iter": 20_000,  # past this it is slower than the exact fallbacks
             "polishing": False,
             "adaptive_rho_interval": 25,
         },
@@ -74,7 +84,8 @@ SOLVER_SPECS: dict[str, SolverSpec] = {
     "quadprog": SolverSpec(strictly_convex=True),
     "cvxopt": SolverSpec({"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10}),
     "clarabel": SolverSpec(
-        {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}, sparse=True
+        {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 100},
+        sparse=True,
     ),
     "piqp": SolverSpec({"eps_abs": 1e-10, "eps_rel": 1e-10}),
 }
@@ -258,13 +269,13 @@ def _solve_with(
 ) -> np.ndarray | None:
     spec = SOLVER_SPECS.get(solver, SolverSpec())
     if not spec.strictly_convex:
-        x = _call(P, q, G, h, A, b, solver, spec)
-        if x is not None:
-            return x
         # Semidefinite problems sometimes trip a solver's infeasibility
-        # detection (ProxQP reports "dual infeasible" on a bounded least-squares
-        # objective whose null direction carries 1e-16 of round-off); the
-        # proximal loop below gives it a strictly convex problem instead.
+        # detection (ProxQP reports "dual infeasible" on a bounded
+        # least-squares objective whose null direction carries 1e-16 of
+        # round-off). The proximal loop would call such a solver up to
+        # PROXIMAL_MAX_ITER times, each to its iteration cap (minutes on a
+        # badly conditioned level); the exact fallbacks get the level instead.
+        return _call(P, q, G, h, A, b, solver, spec)
     scale = max(1.0, float(np.max(np.diag(P))))
     mu = PROXIMAL_WEIGHT * scale
     z = np.zeros(P.shape[0])
@@ -299,7 +310,18 @@ def _call(
         A = None if A is None else sp.csc_matrix(A)
     problem = qpsolvers.Problem(P, q, G, h, A, b)
     try:
-        result = qpsolvers.solve_problem(problem, solver=solver, **spec.settings)
+        # Solvers warn on the conditions handled here (OSQP's iteration cap,
+        # Clarabel's "AlmostSolved", qpsolvers' and osqp's deprecations): the
+        # caller reports a failed level in Solution.notes, so the warnings go
+        # to the hqp logger, one line each, not to the user's console.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            if solver == "proxqp":
+                result = _solve_proxqp(problem, spec.settings)
+            else:
+                result = qpsolvers.solve_problem(problem, solver=solver, **spec.settings)
+        for warning in caught:
+            _log.debug("QP solver %r: %s", solver, str(warning.message).splitlines()[0])
         if not result.found or result.x is None or not np.all(np.isfinite(result.x)):
             return None
         if not result.is_optimal(KKT_TOL):
@@ -308,3 +330,30 @@ def _call(
         # A failed QP is reported by the caller; a control loop must not crash.
         return None
     return np.asarray(result.x, dtype=float)
+
+
+def _solve_proxqp(problem: qpsolvers.Problem, settings: dict[str, Any]) -> qpsolvers.Solution:
+    """Solve ``problem`` (dense, no box) with ProxQP's dense QP object and ``settings``.
+
+    The same call as qpsolvers' ``proxqp`` backend (``l = −∞ ≤ G x ≤ h``),
+    with every field of ProxQP's ``Settings`` reachable.
+    """
+    from proxsuite import proxqp
+
+    P, q, G, h, A, b, _, _ = problem.unpack()
+    n = q.shape[0]
+    n_eq = 0 if A is None else A.shape[0]
+    n_in = 0 if G is None else G.shape[0]
+    qp = proxqp.dense.QP(n, n_eq, n_in)
+    for name, value in settings.items():
+        setattr(qp.settings, name, value)
+    qp.settings.verbose = False
+    lower = None if G is None else np.full(n_in, -np.inf)
+    qp.init(P, q, A, b, G, lower, h)
+    qp.solve()
+    solution = qpsolvers.Solution(problem)
+    solution.found = qp.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
+    solution.x = qp.results.x
+    solution.y = qp.results.y
+    solution.z = qp.results.z
+    return solution
