@@ -50,6 +50,21 @@ def test_a_soak_under_each_projector_backend_never_crashes_or_returns_nan(backen
     assert rep.non_finite == 0 and rep.faulty_ticks == 0
 
 
+@pytest.mark.parametrize(
+    ("backend", "seed", "ticks"),
+    [("extended", 1, 5000), ("dls_extended", 1, 5000), ("priority_dls", 0, 3500)],
+)
+def test_the_projector_backends_hold_the_joint_limits_over_a_long_soak(backend, seed, ticks):
+    # Before: 54 ticks past a limit under "extended" and "dls_extended" (worst
+    # 4.2e-3 rad), 499 under "priority_dls" (4.0e-4 rad): their active set meets
+    # a limit row in least squares, traded against the tasks. The controller
+    # now scales such a command down until every limit row holds.
+    rep = soak("panda", ticks=ticks, backend=backend, seed=seed)
+    assert rep.exceptions == [] and rep.non_finite == 0
+    assert rep.limit_violations == 0
+    assert rep.position_violation_max <= LIMIT_TOL
+
+
 def test_the_projector_backends_breach_where_an_escape_existed_and_the_soak_sees_it():
     # The same motions under the weighted DLS: its breaches are escapable ones
     # (a ball driven into the shoulder also makes hqp breach, but never so).

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from hqp._checks import in_interval, non_negative, positive
 from hqp.errors import InvalidOptionError, NonFiniteResultError, UnknownBackendError
 from hqp.formulas import OBSTACLE_FORMULAS, ObstacleTerms, obstacle_velocity, transition_lambda
+from hqp.level import Level
 from hqp.linalg import nullspace_projector, pinv
 from hqp.qp import check_solver
 from hqp.robots import Robot, RobotState
@@ -238,7 +239,51 @@ def _velocity(
     if phi_dot is not None:
         kwargs["phi_dot"] = _phi_dot(phi_dot, tick)
     solution = solve(levels, options.backend, **kwargs)
-    return solution.x, solution
+    if not projector:
+        return solution.x, solution
+    v, scale = _hold_limit_rows(levels, solution.x)
+    if scale < 1.0:
+        note = (
+            f"backend {options.backend!r} broke a limit row; the command was scaled by "
+            f"{scale:.6g} to hold the limits"
+        )
+        solution.notes = (*solution.notes, note)
+        logger.debug("hqp.control: %s", note)
+    return v, solution
+
+
+#: Limit rows broken by more than this make a projector backend's command scale down.
+LIMIT_ROW_TOL = 1e-12
+
+
+def _hold_limit_rows(levels: tuple[Level, ...], v: NDArray[np.float64]):
+    """``(s v, s)``: a projector backend's command scaled down until every limit row holds.
+
+    The projector backends meet inequality rows through an active set of
+    equalities they then trade against the other rows (``extended`` and the
+    damped ones solve them in least squares), so a joint limit can be broken
+    by the step (4e-3 rad under ``extended``, 4e-4 under ``priority_dls`` on
+    the Panda soak). Every row the zero velocity keeps (position and velocity
+    limits and collision dampers from inside, ``lower ≤ 0 ≤ upper``) holds for
+    ``s v`` with ``s = min(1, upper_i / (C v)_i, lower_i / (C v)_i)`` over the
+    broken ones; scaling keeps the direction, hence the tasks' directions.
+    Rows the zero velocity breaks (an acceleration bound of a fast joint, a
+    limit already left) cannot be met by scaling and are left to the backend.
+    """
+    scale = 1.0
+    for level in levels:
+        if level.C is None:
+            continue
+        values = level.C @ v
+        with np.errstate(divide="ignore", invalid="ignore"):
+            over = (values > level.upper + LIMIT_ROW_TOL) & (level.upper >= 0.0)
+            under = (values < level.lower - LIMIT_ROW_TOL) & (level.lower <= 0.0)
+            if over.any():
+                scale = min(scale, float(np.min(level.upper[over] / values[over])))
+            if under.any():
+                scale = min(scale, float(np.min(level.lower[under] / values[under])))
+    scale = max(scale, 0.0)
+    return (v if scale == 1.0 else v * scale), scale
 
 
 def _phi_dot(phi_dot: Task | ArrayLike, tick: Tick) -> NDArray[np.float64]:
