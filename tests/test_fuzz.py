@@ -362,7 +362,7 @@ def test_a_level_scaled_by_1e8_beside_a_unit_row_is_solved_by_every_solver(kerne
 def test_proxqp_named_for_the_reference_cascade_stops_at_its_iteration_cap(seed):
     # Seeds that ran past 120 s a case (one ProxQP call 1.7-1.9 s, 8 a case):
     # ProxQP's default caps (10,000 outer iterations of up to 1,500 inner) are
-    # now 200 and 100, and a level it cannot solve goes to the exact fallbacks.
+    # now 50 and 50, and a level it cannot solve goes to the exact fallbacks.
     case = _fuzz.hierarchy_case(seed)
     outcome = _fuzz.run(case, _fuzz.Config("hqp/python/proxqp", "hqp", "python", "proxqp"))
     assert outcome.error is None and outcome.cpu < 2.0
@@ -418,3 +418,36 @@ def test_solver_warnings_go_to_the_hqp_logger_not_the_console(solver, caplog):
     assert np.isfinite(sol.x).all()
     if solver == "osqp":
         assert any("QP solver 'osqp'" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("seed", [4, 21])
+def test_a_degenerate_level_is_solved_when_the_duality_gap_is_small_against_its_terms(seed):
+    # Seeds 4 and 21: DAQP's and quadprog's answers had residuals of 1e-12 to 1e-16
+    # and gaps of 1.2e-7 to 2.4e-7 against terms of order 1-10; an absolute 1e-7
+    # refused them and the level failed with every solver (solver_failure).
+    case = _fuzz.hierarchy_case(seed)
+    outcome = _fuzz.run(case, _fuzz.Config("hqp/python/daqp", "hqp", "python", "daqp"))
+    assert outcome.error is None
+    assert [r.index for r in outcome.solution.levels if r.status == "solver_failure"] == []
+    assert _fuzz.check_valid(case, outcome) == []
+
+
+def test_the_kkt_check_refuses_a_point_that_is_not_the_optimum_whatever_its_scale():
+    import qpsolvers
+
+    from hqp.qp import KKT_TOL, is_optimal
+
+    # min ½||x||² − (1e3, 0)ᵀx  s.t.  x₀ ≤ 1: optimum (1, 0), multiplier 999.
+    for scale in (1.0, 1e6):
+        problem = qpsolvers.Problem(
+            np.eye(2), scale * np.array([-1e3, 0.0]), np.array([[1.0, 0.0]]), np.array([1.0])
+        )
+        exact = qpsolvers.Solution(problem)
+        exact.found, exact.x, exact.z = True, np.array([1.0, 0.0]), np.array([scale * 1e3 - 1])
+        assert is_optimal(exact, KKT_TOL)
+        # Off by 1e-5 where the terms are of order 1, or a multiplier 1e-4 off.
+        z_off = (scale * 1e3 - 1) * (1 - 1e-4)
+        for x, z in (([1.0, 1e-5], [scale * 1e3 - 1]), ([1.0, 0.0], [z_off])):
+            wrong = qpsolvers.Solution(problem)
+            wrong.found, wrong.x, wrong.z = True, np.array(x), np.array(z)
+            assert not is_optimal(wrong, KKT_TOL), (scale, x, z)

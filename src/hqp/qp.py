@@ -52,8 +52,9 @@ SOLVER_SPECS: dict[str, SolverSpec] = {
     # Called through proxsuite's dense QP object (see _solve_proxqp): qpsolvers
     # cannot pass max_iter_in, and the default caps (10,000 outer iterations,
     # each up to 1,500 inner) let one badly conditioned level QP run for
-    # minutes. Of 301 fuzzed level QPs that ProxQP solves, 99 % need at most
-    # 140 outer iterations; a level that needs more goes to the exact fallbacks.
+    # minutes. Of 518 level QPs of 300 fuzzed cases that ProxQP solves
+    # uncapped, 90 % need at most 14 outer iterations; one that needs more than
+    # 50 (up to 6,800, 147 ms) goes to the exact fallbacks.
     "proxqp": SolverSpec(
         {
             "eps_abs": 1e-10,
@@ -61,8 +62,8 @@ SOLVER_SPECS: dict[str, SolverSpec] = {
             "check_duality_gap": True,
             "eps_duality_gap_abs": 1e-10,
             "eps_duality_gap_rel": 0.0,
-            "max_iter": 200,
-            "max_iter_in": 100,
+            "max_iter": 50,
+            "max_iter_in": 50,
         }
     ),
     # Polishing off: OSQP 1.x prints a line on every solve where polishing finds
@@ -99,7 +100,8 @@ PROXIMAL_WEIGHT_MIN = 1e-9
 #: The proximal loop stops when a step is below this, relative to ``1 + ||z||``.
 PROXIMAL_TOL = 1e-12
 PROXIMAL_MAX_ITER = 60
-#: Largest primal residual, dual residual and duality gap accepted from a solver.
+#: Largest primal and dual residual accepted from a solver, and duality gap
+#: relative to its terms (:func:`is_optimal`).
 KKT_TOL = 1e-7
 #: Tried in turn when the requested solver fails: exact active-set solvers first.
 FALLBACK_SOLVERS = ("daqp", "quadprog", "proxqp")
@@ -324,7 +326,7 @@ def _call(
             _log.debug("QP solver %r: %s", solver, str(warning.message).splitlines()[0])
         if not result.found or result.x is None or not np.all(np.isfinite(result.x)):
             return None
-        if not result.is_optimal(KKT_TOL):
+        if not is_optimal(result, KKT_TOL):
             return None  # "solved" but not to the accuracy the hierarchy needs
     except (qpsolvers.QPError, ValueError, ArithmeticError):
         # A failed QP is reported by the caller; a control loop must not crash.
@@ -357,3 +359,47 @@ def _solve_proxqp(problem: qpsolvers.Problem, settings: dict[str, Any]) -> qpsol
     solution.y = qp.results.y
     solution.z = qp.results.z
     return solution
+
+
+def is_optimal(result: qpsolvers.Solution, tol: float) -> bool:
+    """Whether a solver's answer meets the KKT conditions of its (equilibrated) QP to ``tol``.
+
+    Each condition is judged against the size of the terms it sums, never
+    less than 1 (the QP is equilibrated, so 1 is its unit), row by row:
+
+    - primal, each row ``i``: ``[G x − h]⁺_i < tol max(1, |h_i|)`` (and ``A``, ``b`` alike);
+    - dual, each entry ``j`` of ``r = P x + q + Gᵀz + Aᵀy``:
+      ``|r_j| < tol max(1, (|P||x|)_j, |q_j|, (|G|ᵀ|z|)_j, (|A|ᵀ|y|)_j)``;
+    - gap ``|xᵀP x + qᵀx + hᵀz + bᵀy| < tol max(1, |xᵀP x|, |qᵀx|, |hᵀz|, |bᵀy|)``.
+
+    The gap and the dual residual are sums of products that cancel at the
+    optimum: an absolute 1e-7 refused exact answers whose terms were large
+    (DAQP and quadprog in the proximal loop, gaps of 1.2e-7 to 2.4e-7 at
+    primal residuals of 1e-12 to 1e-16, on degenerate levels of fuzz seeds 4
+    and 21, which then failed with every solver). Entry by entry, a large
+    term in one entry does not excuse an error in another.
+    """
+    if not result.found or result.x is None:
+        return False
+    P, q, G, h, A, b, _, _ = result.problem.unpack()
+    x = result.x
+    Px = np.asarray(P @ x).ravel()
+    dual = Px + q
+    # The size of the products each entry sums (|P||x|, not |P x|: no cancellation).
+    dual_scale = np.maximum(1.0, np.maximum(np.asarray(abs(P) @ np.abs(x)).ravel(), np.abs(q)))
+    gap_terms = [float(x @ Px), float(q @ x)]
+    for M, v, duals, inequality in ((G, h, result.z, True), (A, b, result.y, False)):
+        if M is None:
+            continue
+        if duals is None:
+            return False
+        residual = np.asarray(M @ x).ravel() - v
+        violation = np.maximum(residual, 0.0) if inequality else np.abs(residual)
+        if np.any(violation >= tol * np.maximum(1.0, np.abs(v))):
+            return False
+        dual = dual + np.asarray(M.T @ duals).ravel()
+        dual_scale = np.maximum(dual_scale, np.asarray(abs(M).T @ np.abs(duals)).ravel())
+        gap_terms.append(float(v @ duals))
+    if np.any(np.abs(dual) >= tol * dual_scale):
+        return False
+    return abs(sum(gap_terms)) < tol * max(1.0, *(abs(t) for t in gap_terms))
