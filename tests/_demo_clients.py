@@ -493,7 +493,7 @@ def browser_tab_load(
 ) -> TabLoadResult:
     """Open ``tabs`` Chromium pages at once on a running demo, drag, close mid-drag, reopen.
 
-    Each round: ``dragging`` of the tabs press the target's z arrow with the real mouse
+    Each round: ``dragging`` of the tabs press the target's x arrow with the real mouse
     (every tab's camera starts 1.3 m from the target), move in interleaved ``steps``,
     each tab its own distance up; after half of them the first
     ``closing`` tabs are closed with the button down, the others release; then as
@@ -527,10 +527,12 @@ def browser_tab_load(
 
     def open_tab(big: bool = False) -> tuple[Any, Any]:
         # A distinct width per tab: its client is the one reporting that canvas width.
-        # Tabs that drag get a 960x540 page (a ~300x540 canvas between the panels);
-        # the others 720x360: ten software-rendered canvases share two cores.
+        # Tabs that drag get a 1280x540 page: the canvas (right of the readouts
+        # panel) is centred on the target, and at 960 px its centre lay under the
+        # floating control panel, which took every press (0 drag updates). The
+        # others 720x360: ten software-rendered canvases share two cores.
         k = next(counter) % 30
-        width, height = (960 + 8 * k, 540) if big else (720 + 8 * k, 360)
+        width, height = (1280 + 8 * k, 540) if big else (720 + 8 * k, 360)
         context = browser.new_context(viewport={"width": width, "height": height})
         page = context.new_page()
         page.goto(url, wait_until="commit")
@@ -583,16 +585,20 @@ def browser_tab_load(
     for round_ in range(rounds):
         start = np.array(target.position)
         wxyz = tuple(float(v) for v in target.wxyz)
-        grab = gizmo_arrow_point(start, wxyz, "z", float(target.scale))
+        # The x arrow: the hand sits on the target, and its body (above the
+        # fingertips' frame) covers the z arrow from these cameras (every press
+        # on the z arrow missed: 0 drag updates, with one tab as with ten).
+        x_axis = tuple(np.array(gizmo_arrow_point(start, wxyz, "x", 1.0)) - start)
+        grab = gizmo_arrow_point(start, wxyz, "x", float(target.scale))
         pressed = []
         for i, (_, page) in enumerate(open_tabs[:dragging]):
             cam = camera_of(page)
             p = np.array(cam.project(grab))
-            up = cam.screen_direction(grab, (0.0, 0.0, 1.0))
+            along = cam.screen_direction(grab, x_axis)
             page.mouse.move(*p)
             wait_for_frames(page)
             page.mouse.down()
-            pressed.append((page, p, up * (20.0 + 4.0 * i)))  # each tab its own distance
+            pressed.append((page, p, along * (20.0 + 4.0 * i)))  # each tab its own distance
         drags += len(pressed)
         note(f"round {round_ + 1}: {len(pressed)} tabs pressed the target's arrow")
         for step in range(1, steps + 1):
@@ -602,7 +608,9 @@ def browser_tab_load(
                 pressed = pressed[closing:]
                 closed += closing
             for page, p, delta in pressed:
-                page.mouse.move(*(p + delta * step / steps))
+                page.mouse.move(*(p + delta * step / steps), steps=2)
+            for page, _, _ in pressed:
+                wait_for_frames(page)  # each tab renders and sends its pose
         for page, _, _ in pressed:
             page.mouse.up()
         wait_until(

@@ -5,17 +5,16 @@ Four headless Chromium tabs open at once and wait until each has mounted the rob
 and the gizmos; three of them press the target's arrow with the real mouse (each from
 its own camera) and drag it in interleaved steps; halfway, two of those tabs are
 closed with the button still down, and two new ones are opened. Then one more tab
-opens and mounts the scene, the target is moved up and the hand must follow.
+opens and mounts the scene, drags the target with the mouse, and the hand must follow.
 
-Known gap: in this harness under load the presses miss the gizmo's arrows (0 drag
-updates reached the server in the runs of 2026-12-16, on the x and the z arrow
-alike, the loop at 100 Hz), so the tabs closed "mid-drag" are closed with the
-button down but no drag under way. The mouse drag of the demo's target is tested
-in test_demo_browser.py, drags cut off mid-way at socket level in
-test_demo_traffic.py. Over the whole run the loop's
-mean rate must stay above 90 Hz (the failure message says whether the loop thread
-was slow or waited for a core), the server must have dropped the closed tabs and
-their drags, and nothing may have been reported.
+Each press is on the target's x arrow: the hand sits on the target and covers its z
+arrow from these cameras; and the dragging tabs are 1280 px wide, since at 960 px the
+canvas centre (where the target is) lay under the floating control panel. Both made
+every press miss before (0 drag updates reached the server, with one tab as with ten).
+Over the whole run the loop's mean rate must stay above 90 Hz (the failure message
+says whether the loop thread was slow or waited for a core), the drags must reach the
+server, the server must have dropped the closed tabs and their drags, a new tab's own
+drag must move the hand, and nothing may have been reported.
 
 Four tabs, not ten: here the browsers run on the server's own two cores, and each
 software-rendered (SwiftShader) page costs 30-80 % of a core whatever it shows, so
@@ -79,7 +78,7 @@ def test_4_tabs_at_once_dragging_in_3_with_2_closed_mid_drag_keep_the_loop_above
     # Chromium's processes (its zygote included: new tabs inherit the priority).
     assert _renice_descendants(os.getpid()) > 0
     result = browser_tab_load(
-        app, browser, tabs=4, dragging=3, closing=2, new_tab_drag=False, log=print
+        app, browser, tabs=4, dragging=3, closing=2, steps=4, new_tab_drag=True, log=print
     )
     print(f"\n{result}")
     report = result.report
@@ -90,7 +89,8 @@ def test_4_tabs_at_once_dragging_in_3_with_2_closed_mid_drag_keep_the_loop_above
         else "the loop thread was not starved of CPU: the server itself fell behind"
     )
     assert report.mean_hz > MIN_RATE, f"{result}; {why}"
-    assert result.closed_mid_drag == 2 and result.drags == 3
+    assert result.closed_mid_drag == 2 and result.drags >= 4  # 3 in the round, the new tab's
+    assert result.updates > 0, "no press reached the target's gizmo"
     print(f"drag updates handled by the server: {result.updates}")
     wait_until(lambda: not viser_server.get_clients(), 15.0, "a closed tab left behind")
     assert not viser_server.scene._active_transform_drag_handles
