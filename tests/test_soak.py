@@ -58,7 +58,7 @@ def test_the_projector_backends_hold_the_joint_limits_over_a_long_soak(backend, 
     # Before: 54 ticks past a limit under "extended" and "dls_extended" (worst
     # 4.2e-3 rad), 499 under "priority_dls" (4.0e-4 rad): their active set meets
     # a limit row in least squares, traded against the tasks. The controller
-    # now scales such a command down until every limit row holds.
+    # now projects such a command on the limit rows (each widened to contain 0).
     rep = soak("panda", ticks=ticks, backend=backend, seed=seed)
     assert rep.exceptions == [] and rep.non_finite == 0
     assert rep.limit_violations == 0

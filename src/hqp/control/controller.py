@@ -28,7 +28,7 @@ from hqp.errors import InvalidOptionError, NonFiniteResultError, UnknownBackendE
 from hqp.formulas import OBSTACLE_FORMULAS, ObstacleTerms, obstacle_velocity, transition_lambda
 from hqp.level import Level
 from hqp.linalg import nullspace_projector, pinv
-from hqp.qp import check_solver
+from hqp.qp import check_solver, solve_qp
 from hqp.robots import Robot, RobotState
 from hqp.solution import Solution
 from hqp.solve import BACKENDS, KERNELS, solve
@@ -241,49 +241,73 @@ def _velocity(
     solution = solve(levels, options.backend, **kwargs)
     if not projector:
         return solution.x, solution
-    v, scale = _hold_limit_rows(levels, solution.x)
-    if scale < 1.0:
-        note = (
-            f"backend {options.backend!r} broke a limit row; the command was scaled by "
-            f"{scale:.6g} to hold the limits"
-        )
+    v, how = _hold_limit_rows(levels, solution.x)
+    if how is not None:
+        note = f"backend {options.backend!r} broke a limit row; {how} to hold the limits"
         solution.notes = (*solution.notes, note)
         logger.debug("hqp.control: %s", note)
     return v, solution
 
 
-#: Limit rows broken by more than this make a projector backend's command scale down.
+#: Limit rows broken by more than this make a projector backend's command change.
 LIMIT_ROW_TOL = 1e-12
 
 
-def _hold_limit_rows(levels: tuple[Level, ...], v: NDArray[np.float64]):
-    """``(s v, s)``: a projector backend's command scaled down until every limit row holds.
+def _hold_limit_rows(
+    levels: tuple[Level, ...], v: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], str | None]:
+    """A projector backend's command moved the least that makes every limit row hold.
 
     The projector backends meet inequality rows through an active set of
     equalities they then trade against the other rows (``extended`` and the
     damped ones solve them in least squares), so a joint limit can be broken
     by the step (4e-3 rad under ``extended``, 4e-4 under ``priority_dls`` on
-    the Panda soak). Every row the zero velocity keeps (position and velocity
-    limits and collision dampers from inside, ``lower ≤ 0 ≤ upper``) holds for
-    ``s v`` with ``s = min(1, upper_i / (C v)_i, lower_i / (C v)_i)`` over the
-    broken ones; scaling keeps the direction, hence the tasks' directions.
-    Rows the zero velocity breaks (an acceleration bound of a fast joint, a
-    limit already left) cannot be met by scaling and are left to the backend.
+    the Panda soak). Every limit row, its interval widened to contain 0
+    (``min(lower, 0) ≤ C w ≤ max(upper, 0)``: stopping is always allowed, so
+    a joint too fast to brake within its acceleration bound still stops
+    short of its position limit, and a collision row inside ``d_safe`` at
+    least does not approach), has a common solution, 0; when one is broken,
+    the command becomes its projection on them, ``argmin ||w − v||²``
+    (:func:`hqp.qp.solve_qp`): the least change, so the tasks and the escape
+    rows keep all the motion the limits allow (scaling the whole command
+    down instead cost the collision rows their escape: 94 escapable
+    breaches in 10,000 soak ticks under ``priority_dls``). Should that QP
+    fail, the command is scaled down, ``s = min(1, upper_i/(C v)_i,
+    lower_i/(C v)_i)`` over the broken rows.
+
+    Returns:
+        ``(w, how)``: the command, and ``None`` or how it was changed.
     """
-    scale = 1.0
+    rows, upper, lower = [], [], []
     for level in levels:
-        if level.C is None:
-            continue
-        values = level.C @ v
-        with np.errstate(divide="ignore", invalid="ignore"):
-            over = (values > level.upper + LIMIT_ROW_TOL) & (level.upper >= 0.0)
-            under = (values < level.lower - LIMIT_ROW_TOL) & (level.lower <= 0.0)
-            if over.any():
-                scale = min(scale, float(np.min(level.upper[over] / values[over])))
-            if under.any():
-                scale = min(scale, float(np.min(level.lower[under] / values[under])))
-    scale = max(scale, 0.0)
-    return (v if scale == 1.0 else v * scale), scale
+        if level.C is not None:
+            rows.append(level.C)
+            upper.append(level.upper)
+            lower.append(level.lower)
+    if not rows:
+        return v, None
+    # Each interval widened to contain 0: a joint too fast to brake within its
+    # acceleration bound before its position limit has an empty row
+    # (lower > upper); stopping short of the position limit comes first.
+    C = np.vstack(rows)
+    hi = np.maximum(np.concatenate(upper), 0.0)
+    lo = np.minimum(np.concatenate(lower), 0.0)
+    values = C @ v
+    over, under = values > hi + LIMIT_ROW_TOL, values < lo - LIMIT_ROW_TOL
+    if not (over.any() or under.any()):
+        return v, None
+    up, dn = np.isfinite(hi), np.isfinite(lo)
+    G = np.vstack([C[up], -C[dn]])
+    h = np.concatenate([hi[up], -lo[dn]])
+    n = v.size
+    w, _ = solve_qp(np.eye(n), -v, G, h, solver="daqp")
+    if w is not None and np.all(G @ w <= h + 1e-9 * (1.0 + np.abs(h))):
+        change = float(np.linalg.norm(w - v))
+        return w, f"the command was projected on the limit rows (|Δq̇| = {change:.3g})"
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.concatenate([hi[over] / values[over], lo[under] / values[under]])
+    scale = max(0.0, min(1.0, float(np.min(ratios))))
+    return v * scale, f"the command was scaled by {scale:.6g}"
 
 
 def _phi_dot(phi_dot: Task | ArrayLike, tick: Tick) -> NDArray[np.float64]:
