@@ -609,8 +609,6 @@ def browser_tab_load(
                 closed += closing
             for page, p, delta in pressed:
                 page.mouse.move(*(p + delta * step / steps), steps=2)
-            for page, _, _ in pressed:
-                wait_for_frames(page)  # each tab renders and sends its pose
         for page, _, _ in pressed:
             page.mouse.up()
         wait_until(
