@@ -287,7 +287,7 @@ def test_undecodable_messages_and_invalid_frames_close_only_their_connection_wit
             survivors.append(what)
         sock.close()
     received = watcher.received
-    time.sleep(max(0.3, 2.0 - (time.perf_counter() - window._t0)))
+    time.sleep(max(0.3, WINDOW_S - (time.perf_counter() - window._t0)))
     report = window.stop()
     print(f"\n{len(BAD_MESSAGES) + len(BAD_FRAMES)} bad websockets: {report}")
     assert not survivors, f"the server kept these connections open: {survivors}"
@@ -358,7 +358,9 @@ def test_drag_messages_with_nan_far_or_malformed_poses_are_refused_and_every_tab
         assert np.allclose(obstacle.gizmo.position, obstacle_before), what
         for tab in (watcher, attacker):
             wait_until(lambda tab=tab: shows_the_accepted_poses(tab), 2.0, f"{what}: a tab")
-    time.sleep(max(0.0, 1.5 - (time.perf_counter() - window._t0)))  # 15 readouts
+    # At least 15 readouts, and the window every rate here is measured over: over
+    # 1.5 s, one 231 ms tick (the loop not starved) read as 85.3 Hz in a clean-clone CI.
+    time.sleep(max(0.0, WINDOW_S - (time.perf_counter() - window._t0)))
     report = window.stop()
     assert any("InvalidTargetError" in e for e in demo.errors), list(demo.errors)
     assert any("InvalidGeometryError" in e for e in demo.errors), list(demo.errors)
