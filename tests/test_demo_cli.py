@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -10,7 +11,9 @@ import sys
 import threading
 import time
 import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from _demo_clients import listening_addresses
@@ -87,15 +90,27 @@ def test_run_demo_listens_on_127_0_0_1_only_by_default(monkeypatch, capsys):
     assert codes == [0]
 
 
-def test_ctrl_c_stops_the_demo_process_cleanly_within_5_seconds():
+@contextlib.contextmanager
+def demo_process(**popen: Any) -> Iterator[subprocess.Popen]:
+    """``hqp demo planar --port 0`` as a subprocess (text stdout, stderr merged), killed at exit."""
     script = Path(sys.executable).with_name("hqp")
     process = subprocess.Popen(
         [str(script), "demo", "planar", "--port", "0"],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        **popen,
     )
     try:
+        yield process
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
+def test_ctrl_c_stops_the_demo_process_cleanly_within_5_seconds():
+    with demo_process() as process:
         lines = []
         url = None
         deadline = time.monotonic() + 60
@@ -117,10 +132,6 @@ def test_ctrl_c_stops_the_demo_process_cleanly_within_5_seconds():
         assert process.returncode == 0, "".join(lines) + rest
         assert time.monotonic() - t0 < 5.0
         assert "hqp demo stopped" in rest and "Traceback" not in rest
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
 
 
 def test_hqp_demo_refuses_a_rate_of_0_hz_with_status_2_before_starting_a_server(
@@ -145,22 +156,11 @@ def test_hqp_demo_refuses_a_broken_stack_file_with_status_2_naming_file_and_key_
 def test_ctrl_c_stops_a_demo_started_with_sigint_ignored():
     # A background job (or a parent ignoring SIGINT, as the full test run's did) hands the
     # demo an ignored SIGINT: Python then installs no KeyboardInterrupt and Ctrl-C hung it.
-    script = Path(sys.executable).with_name("hqp")
-    process = subprocess.Popen(
-        [str(script), "demo", "planar", "--port", "0"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
-    )
-    try:
+    ignore_sigint = lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)  # noqa: E731
+    with demo_process(preexec_fn=ignore_sigint) as process:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and "running at" not in process.stdout.readline():
             pass
         process.send_signal(signal.SIGINT)
         rest, _ = process.communicate(timeout=10)
         assert process.returncode == 0 and "hqp demo stopped" in rest
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
