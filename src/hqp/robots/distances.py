@@ -13,12 +13,23 @@ closest points by ~0.3 mm, depending on the queries before it. Here the same
 
 Units: metres, world frame. Nothing here is specific to one robot: a
 :class:`CollisionBodies` index is built once per robot and shared by its clones.
+
+The robot-obstacle pairs of a tick run through a compiled kernel,
+``hqp.robots._distances`` (C++ against Pinocchio's and coal's API, built with
+the package): one call computes the distances, reads the witnesses and forms
+the rows, where the numpy reference reads coal's results back pair by pair
+from Python. Both give the same arrays (``tests/test_distance_kernel.py``);
+:func:`set_distance_kernel` chooses, and the reference runs wherever the
+kernel is missing or was built against another Pinocchio, coal or Boost than
+the ones imported (:func:`distance_kernel_status` says which and why).
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
+from importlib import metadata
 from typing import NamedTuple
 
 import coal
@@ -26,9 +37,11 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from hqp.errors import InvalidGeometryError
+from hqp.errors import InvalidGeometryError, InvalidOptionError
 
 from .geometry import bounding_spheres
+
+logger = logging.getLogger("hqp.robots")
 
 __all__ = [
     "GJK_TOLERANCE",
@@ -39,7 +52,9 @@ __all__ = [
     "PairArrays",
     "check_max_distance",
     "configure_geometry_data",
+    "distance_kernel_status",
     "distance_request",
+    "set_distance_kernel",
     "stack_witnesses",
     "witnesses",
 ]
@@ -52,6 +67,122 @@ GJK_MAX_ITERATIONS = 1000
 EPA_MAX_ITERATIONS = 1000
 #: Below this length a normal from coal is treated as missing.
 _MIN_NORMAL = 1e-12
+#: EPA (penetrating pairs) gives up on curved shapes at GJK_TOLERANCE: an ellipsoid
+#: 7 cm into a UR5 forearm returned ``-DBL_MAX`` and witness points of 1e307 m. Such
+#: a pair is computed again at these looser EPA tolerances (m), first success kept.
+EPA_RETRY_TOLERANCES = (1e-10, 1e-8, 1e-6)
+#: A distance or witness coordinate of this size (m) or more is a failed query.
+FAILED_QUERY = 1e100
+
+
+def failed_query(result: coal.DistanceResult) -> bool:
+    """Whether coal gave up on the pair (EPA gives ``-DBL_MAX``; or NaN)."""
+    return not abs(result.min_distance) < FAILED_QUERY
+
+
+def bounding_pair(
+    body_centre: np.ndarray, body_radius: float, other_centre: np.ndarray, other_radius: float
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """``(d, p, p_other, n)`` of two bounding spheres, for a pair coal failed at every tolerance.
+
+    ``d`` is a lower bound of the true distance (the spheres contain the
+    shapes), so a collision limit errs on the safe side; ``n`` points from
+    the other centre to the body's (world z if they coincide).
+    """
+    gap = body_centre - other_centre
+    length = math.sqrt(float(gap @ gap))
+    n = gap / length if length >= _MIN_NORMAL else np.array([0.0, 0.0, 1.0])
+    d = length - body_radius - other_radius
+    return d, body_centre - body_radius * n, other_centre + other_radius * n, n
+
+
+def recompute_failed(
+    geometry_model: pin.GeometryModel, geometry_data: pin.GeometryData, k: int
+) -> bool:
+    """Pair ``k`` again at each of :data:`EPA_RETRY_TOLERANCES` until coal succeeds.
+
+    The request's own tolerance is restored. Returns whether one succeeded
+    (the pair's result in ``geometry_data`` is then that one).
+    """
+    request = geometry_data.distanceRequests[k]
+    tolerance = request.epa_tolerance
+    try:
+        for retry in EPA_RETRY_TOLERANCES:
+            request.epa_tolerance = retry
+            request.cached_gjk_guess = DEFAULT_GUESS
+            request.cached_support_func_guess = DEFAULT_SUPPORT_GUESS
+            if not failed_query(pin.computeDistance(geometry_model, geometry_data, k)):
+                return True
+        return False
+    finally:
+        request.epa_tolerance = tolerance
+
+
+def _load_kernel() -> tuple[object | None, str]:
+    """The compiled distance kernel, if built and built against the imported libraries."""
+    try:
+        from hqp.robots import _distances  # type: ignore[attr-defined]
+    except ImportError as error:
+        return None, f"not built ({error})"
+    wanted = {
+        "Pinocchio": (_distances.PINOCCHIO_VERSION, pin.__version__),
+        "coal": (_distances.COAL_VERSION, coal.__version__),
+    }
+    try:
+        boost = metadata.version("cmeel-boost")
+    except metadata.PackageNotFoundError:
+        boost = None  # not the cmeel wheels: Pinocchio's version has to do
+    if boost is not None:
+        b = int(_distances.BOOST_VERSION)
+        wanted["Boost"] = (f"{b // 100000}.{b // 100 % 1000}.{b % 100}", boost)
+    for name, (built, imported) in wanted.items():
+        if built != imported.split("+")[0]:
+            return None, f"built against {name} {built}, but {name} {imported} is imported"
+    return _distances, f"compiled (Pinocchio {pin.__version__}, coal {coal.__version__})"
+
+
+_KERNEL, _KERNEL_STATUS = _load_kernel()
+_KERNEL_CHOICES = ("auto", "compiled", "python")
+_kernel_choice = "auto"
+if _KERNEL is None:
+    logger.info("hqp.robots: no distance kernel, %s: numpy reference in use", _KERNEL_STATUS)
+
+
+def set_distance_kernel(kernel: str) -> str:
+    """Choose how robot-obstacle distances and rows are computed; returns the previous choice.
+
+    Args:
+        kernel: ``"auto"`` (default: the compiled kernel when available),
+            ``"compiled"`` (the C++ kernel; refused when it is unavailable) or
+            ``"python"`` (the numpy reference, which reads coal's results pair
+            by pair).
+
+    Raises:
+        InvalidOptionError: Another value, or ``"compiled"`` without the kernel
+            (the message says why it is unavailable).
+    """
+    global _kernel_choice
+    if not isinstance(kernel, str) or kernel not in _KERNEL_CHOICES:
+        raise InvalidOptionError(
+            f"distance kernel must be one of {list(_KERNEL_CHOICES)}, got {kernel!r}"
+        )
+    if kernel == "compiled" and _KERNEL is None:
+        raise InvalidOptionError(f"the compiled distance kernel is unavailable: {_KERNEL_STATUS}")
+    previous, _kernel_choice = _kernel_choice, kernel
+    return previous
+
+
+def distance_kernel_status() -> str:
+    """Which distance kernel runs (``"compiled (…)"`` or why the numpy reference does)."""
+    if _kernel_choice == "python":
+        return "python (chosen)"
+    if _KERNEL is None:
+        return f"python (the compiled kernel is {_KERNEL_STATUS})"
+    return _KERNEL_STATUS
+
+
+def _compiled_kernel() -> object | None:
+    return None if _kernel_choice == "python" else _KERNEL
 
 
 class DistancePair(NamedTuple):
@@ -201,12 +332,14 @@ class CollisionBodies:
         local_centres: (G, 3) bounding-sphere centres in each body's frame (m).
         radii: (G,) bounding-sphere radii (m).
         pairs: (P, 2) indices of the self-collision pairs, collision-model order.
+        all: (G,) every body's index, ``0 … G−1``.
     """
 
     def __init__(self, model: pin.Model, collision_model: pin.GeometryModel) -> None:
         objects = list(collision_model.geometryObjects)
         frames = [f.name for f in model.frames]
         self.names: tuple[str, ...] = tuple(o.name for o in objects)
+        self.all = np.arange(len(objects), dtype=np.intp)  # every body, in order
         self.joints = np.array([o.parentJoint for o in objects], dtype=np.intp)
         self.frames: tuple[str, ...] = tuple(frames[_parent_frame(model, o)] for o in objects)
         self.shapes: tuple[coal.ShapeBase, ...] = tuple(o.geometry for o in objects)
@@ -217,7 +350,7 @@ class CollisionBodies:
         self.pairs = np.array(
             [[cp.first, cp.second] for cp in collision_model.collisionPairs], dtype=np.intp
         ).reshape(-1, 2)
-        for a in (self.joints, self.local_centres, self.radii, self.pairs):
+        for a in (self.all, self.joints, self.local_centres, self.radii, self.pairs):
             a.setflags(write=False)
 
     def __len__(self) -> int:
@@ -312,6 +445,9 @@ class ObstacleWorld:
         self._requests = list(self.data.distanceRequests)
         self._results = list(self.data.distanceResults)
         self.size = n * m
+        self._radii = np.array([ob.bounding_radius for ob in obstacles], dtype=float)
+        self.all_pairs = np.arange(n * m, dtype=np.intp)
+        self.all_pairs.setflags(write=False)
         # Sphere and capsule pairs have closed forms in coal; the others run GJK
         # and keep a guess between calls (reset in compute).
         closed = [isinstance(o.geometry, _CLOSED_FORM) for o in gm.geometryObjects]
@@ -359,6 +495,45 @@ class ObstacleWorld:
             request.cached_gjk_guess = DEFAULT_GUESS
             request.cached_support_func_guess = DEFAULT_SUPPORT_GUESS
         pin.computeDistances(gm, gd)
+
+    def rows(
+        self,
+        model: pin.Model,
+        data: pin.Data,
+        placements: list[pin.SE3],
+        pairs: np.ndarray,
+        max_distance: float,
+        local_centres: np.ndarray,
+        obstacle_centres: np.ndarray,
+        body_radii: np.ndarray,
+    ) -> tuple[np.ndarray, ...] | None:
+        """:meth:`compute`, the witnesses and the rows in one call of the compiled kernel.
+
+        ``data`` must hold the joint Jacobians (``computeJointJacobians``). Returns
+        ``None`` when the kernel is not in use (see :func:`set_distance_kernel`),
+        else ``(index, d, P, Q, N, J)`` of the pairs within ``max_distance``:
+        ``index`` into ``pairs``, signed distances, witness points on the bodies
+        and on the obstacles, unit normals from obstacle to body (the
+        degenerate ones as :func:`witnesses` gives them) and the rows
+        ``J_d = nᵀ J_p`` (K, nv), all world frame.
+        """
+        kernel = _compiled_kernel()
+        if kernel is None:
+            return None
+        return kernel.obstacle_pairs(  # type: ignore[attr-defined]
+            model,
+            data,
+            self.model,
+            self.data,
+            placements,
+            pairs,
+            self._gjk,
+            max_distance,
+            local_centres,
+            obstacle_centres,
+            body_radii,
+            self._radii,
+        )
 
     @property
     def results(self) -> list[coal.DistanceResult]:

@@ -76,6 +76,11 @@ def _as_position(value: Any, what: str) -> np.ndarray:
     return as_vector(value, what, error=InvalidGeometryError, size=3)
 
 
+#: The twist (6,) of every obstacle that does not move (read-only, shared).
+STILL = np.zeros(6)
+STILL.setflags(write=False)
+
+
 class Obstacle:
     """A rigid coal shape placed in the world frame.
 
@@ -126,6 +131,8 @@ class Obstacle:
         centre.setflags(write=False)
         if twist is None:
             twist = self._posed[3]
+        elif not np.any(twist):
+            twist = STILL  # shared: readers tell a still obstacle by identity
         else:
             twist = np.array(twist, dtype=float)
             twist.setflags(write=False)

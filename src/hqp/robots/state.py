@@ -40,15 +40,19 @@ from hqp.errors import InvalidGeometryError, InvalidOptionError, StaleStateError
 from .distances import (
     DEFAULT_GUESS,
     DEFAULT_SUPPORT_GUESS,
+    FAILED_QUERY,
     ZERO_VELOCITY,
     DistancePair,
     ObstacleWorld,
     PairArrays,
+    bounding_pair,
     check_max_distance,
+    failed_query,
+    recompute_failed,
     stack_witnesses,
     witnesses,
 )
-from .obstacles import Obstacle, check_obstacles
+from .obstacles import STILL, Obstacle, check_obstacles
 
 if TYPE_CHECKING:
     from .robot import Robot, _Workspace
@@ -448,7 +452,7 @@ class RobotState:
 
     def _bodies(self, bodies: Iterable[str] | None) -> np.ndarray:
         if bodies is None:
-            return np.arange(len(self._robot.geometry_names))
+            return self._robot.bodies.all
         if isinstance(bodies, str):
             bodies = [bodies]
         return np.array([self._robot.geometry_id(b) for b in bodies], dtype=np.intp)
@@ -562,7 +566,7 @@ class RobotState:
         index = self._robot.bodies
         snapshots = [ob._snapshot() for ob in obstacles]
         m = len(obstacles)
-        world = self._world(ws, tuple(obstacles))
+        world = self._world(ws, obstacles if isinstance(obstacles, tuple) else tuple(obstacles))
         # Candidate pairs, index body * m + obstacle. Computing every pair in C++
         # costs less than sorting them out in Python, up to PREFILTER_PAIRS; past
         # that, bounding spheres (centre gap minus radii, a lower bound of the
@@ -578,27 +582,97 @@ class RobotState:
             near = ((diff * diff).sum(axis=2) <= limit * limit) & (limit >= 0.0)
             pairs = (idx[:, None] * m + np.arange(m)[None, :])[near]
         elif len(idx) == len(index):
-            pairs = np.arange(world.size)
+            pairs = world.all_pairs
         else:
             pairs = (idx[:, None] * m + np.arange(m)[None, :]).ravel()
         if pairs.size == 0:
             return None
+        m_centres = np.array([c for _, c, _ in snapshots])
+        compiled = world.rows(
+            self._robot.model,
+            ws.data,
+            [M for M, _, _ in snapshots],
+            pairs,
+            md,
+            index.local_centres,
+            m_centres,
+            index.radii,
+        )
+        if compiled is None:
+            found = self._distance_arrays_python(world, snapshots, pairs, md)
+            if found is None:
+                return None
+            close, d, P, Q, N, rows = found
+        else:
+            keep, d, P, Q, N, rows = compiled
+            if keep.size == 0:
+                return None
+            close = pairs[keep]
+            for a in (P, Q, N, rows):
+                a.setflags(write=False)
+        K = close.size
+        body_of, obstacle_of = np.divmod(close, m)
+        # The velocity of each obstacle's closest point: v + ω × (p − o).
+        V = np.zeros((K, 3))
+        for o, (_, centre_o, twist) in enumerate(snapshots):
+            if twist is not STILL:
+                sel = obstacle_of == o
+                V[sel] = twist[:3] + np.cross(twist[3:], Q[sel] - centre_o)
+        V.setflags(write=False)
+        for a in (d, body_of, obstacle_of):
+            a.setflags(write=False)
+        return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V)
+
+    def _distance_arrays_python(
+        self,
+        world: ObstacleWorld,
+        snapshots: list[tuple[pin.SE3, np.ndarray, np.ndarray]],
+        pairs: np.ndarray,
+        md: float,
+    ) -> tuple[np.ndarray, ...] | None:
+        """The numpy reference of the compiled kernel (:meth:`ObstacleWorld.rows`).
+
+        Distances through ``pinocchio.computeDistances``, coal's results read
+        back pair by pair; ``(pairs within md, d, P, Q, N, rows)`` or ``None``.
+        """
+        ws = self._live()
+        index = self._robot.bodies
+        m = len(snapshots)
         world.compute(self._robot.model, ws.data, [M for M, _, _ in snapshots], pairs)
         results = world.results
         computed = [results[k] for k in pairs.tolist()]
         d_all = np.array([res.min_distance for res in computed])
+        # Pairs coal gave up on: again at looser EPA tolerances, else bounding spheres.
+        lost: dict[int, tuple] = {}
+        for i in np.flatnonzero(~(np.abs(d_all) < FAILED_QUERY)).tolist():
+            k = int(pairs[i])
+            if recompute_failed(world.model, world.data, k):
+                d_all[i] = results[k].min_distance
+                continue
+            body, o = divmod(k, m)
+            lost[i] = bounding_pair(
+                self._geometry_centres()[body],
+                float(index.radii[body]),
+                snapshots[o][1],
+                world.obstacles[o].bounding_radius,
+            )
+            d_all[i] = lost[i][0]
         keep = d_all <= md
         if not keep.any():
             return None
         close = pairs[keep]
         K = close.size
+        kept = np.flatnonzero(keep).tolist()
         if K < len(computed):
-            computed = [computed[i] for i in np.flatnonzero(keep).tolist()]
+            computed = [computed[i] for i in kept]
         # One array per quantity from a list (a row-by-row copy costs more).
         P = np.array([res.getNearestPoint1() for res in computed])
         Q = np.array([res.getNearestPoint2() for res in computed])
         N = np.array([res.normal for res in computed])
         np.negative(N, out=N)  # coal's normal points from body (o1) to obstacle (o2)
+        for row, i in enumerate(kept):
+            if i in lost:
+                _, P[row], Q[row], N[row] = lost[i]
         body_of, obstacle_of = close // m, close % m
 
         def fallback(bad: np.ndarray) -> list[np.ndarray]:
@@ -608,17 +682,7 @@ class RobotState:
         P, Q, N = witnesses(P, Q, N, fallback)
         rows = self._rows(index.joints[body_of], P, N)
         rows.setflags(write=False)
-        # The velocity of each obstacle's closest point: v + ω × (p − o).
-        V = np.zeros((K, 3))
-        for o, (_, centre_o, twist) in enumerate(snapshots):
-            if twist.any():
-                sel = obstacle_of == o
-                V[sel] = twist[:3] + np.cross(twist[3:], Q[sel] - centre_o)
-        V.setflags(write=False)
-        d = d_all[keep]
-        for a in (d, body_of, obstacle_of):
-            a.setflags(write=False)
-        return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V)
+        return close, d_all[keep], P, Q, N, rows
 
     #: Past this many (body, obstacle) pairs, bounding spheres prefilter them.
     PREFILTER_PAIRS = 64
@@ -628,7 +692,10 @@ class RobotState:
 
     def _world(self, ws: _Workspace, obstacles: tuple[Obstacle, ...]) -> ObstacleWorld:
         """The workspace's geometry model for this obstacle list, built on first use."""
-        for i, world in enumerate(ws.worlds):
+        worlds = ws.worlds
+        if worlds and worlds[0].obstacles is obstacles:
+            return worlds[0]
+        for i, world in enumerate(worlds):
             if world.matches(obstacles):
                 if i:
                     ws.worlds.insert(0, ws.worlds.pop(i))
@@ -686,6 +753,17 @@ class RobotState:
         triples: list[np.ndarray] = []
         for k in candidates:
             result = pin.computeDistance(gm, gd, k)
+            if failed_query(result) and recompute_failed(gm, gd, k):
+                result = gd.distanceResults[k]
+            elif failed_query(result):
+                # coal failed at every tolerance: the bounding spheres' lower bound.
+                a, b = pairs[k]
+                d, p, p_other, n = bounding_pair(c[a], index.radii[a], c[b], index.radii[b])
+                if d <= md:
+                    found_d.append(d)
+                    found_k.append(k)
+                    triples += (p, p_other, -n)  # stack_witnesses flips coal's normal
+                continue
             d = result.min_distance
             if d > md:
                 continue

@@ -1,0 +1,230 @@
+// Python module hqp.robots._distances: the closest points between a robot's
+// collision bodies and obstacles, and their rows J_d = n^T J_p, in one call
+// against Pinocchio's and coal's C++ API (the robots layer; the solver core,
+// hqp._cascade, knows nothing of this).
+//
+// It works on the very objects the Python side holds: pinocchio.Model, Data,
+// GeometryModel and GeometryData are boost.python objects, whose C++ instances
+// boost.python's registry hands out (the registry lives in libboost_python,
+// shared with Pinocchio's own module). The build must therefore use the same
+// Pinocchio, coal and Boost as the installed `pin` wheel: the module exports
+// the versions it was built against, and hqp.robots.distances uses it only
+// when they match the ones imported (otherwise the numpy reference runs).
+//
+// The numpy reference is hqp.robots.state.RobotState._distance_arrays_python;
+// tests/test_distance_kernel.py holds the two equal.
+#include <boost/python.hpp>
+
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/collision/distance.hpp>
+#include <pinocchio/multibody/data.hpp>
+#include <pinocchio/multibody/geometry.hpp>
+#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/algorithm/geometry.hpp>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <coal/config.hh>
+#include <pinocchio/config.hpp>
+
+namespace nb = nanobind;
+namespace bp = boost::python;
+
+namespace {
+
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using RowMatrix3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using IndexArray = nb::ndarray<const std::int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using BoolArray = nb::ndarray<const bool, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Points = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using Radii = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+// The C++ object behind a boost.python-wrapped Pinocchio object, or a TypeError.
+template <class T>
+T& unwrap(nb::handle obj, const char* what) {
+  void* p = bp::converter::get_lvalue_from_python(obj.ptr(),
+                                                  bp::converter::registered<T>::converters);
+  if (p == nullptr) {
+    PyErr_Clear();  // boost.python may leave its own error set
+    throw nb::type_error((std::string(what) + " must be a " + what + " of the installed pin").c_str());
+  }
+  return *static_cast<T*>(p);
+}
+
+// As in distances.py: below this length a normal from coal is treated as
+// missing; a distance of this size or more (EPA's -DBL_MAX, or NaN) is a failed
+// query, computed again at the looser EPA tolerances, else bounding spheres.
+constexpr double kMinNormal = 1e-12;
+constexpr double kFailedQuery = 1e100;
+constexpr double kEpaRetryTolerances[] = {1e-10, 1e-8, 1e-6};
+
+bool failed(const coal::DistanceResult& result) {
+  return !(std::abs(result.min_distance) < kFailedQuery);
+}
+
+void reset_guess(coal::DistanceRequest& request) {
+  request.cached_gjk_guess = Eigen::Vector3d(1.0, 0.0, 0.0);
+  request.cached_support_func_guess.setZero();
+}
+
+// Pair k again at each retry tolerance until coal succeeds (the request's own
+// tolerance restored); whether one did.
+bool recompute_failed(const pinocchio::GeometryModel& geom_model,
+                      pinocchio::GeometryData& geom_data, std::size_t k) {
+  auto& request = geom_data.distanceRequests[k];
+  const auto tolerance = request.epa_tolerance;
+  bool ok = false;
+  for (double retry : kEpaRetryTolerances) {
+    request.epa_tolerance = retry;
+    reset_guess(request);
+    if (!failed(pinocchio::computeDistance(geom_model, geom_data, pinocchio::PairIndex(k)))) {
+      ok = true;
+      break;
+    }
+  }
+  request.epa_tolerance = tolerance;
+  return ok;
+}
+
+// distances.bounding_pair: two bounding spheres' lower bound, for a pair coal
+// failed on at every tolerance.
+struct Bounding {
+  double d;
+  Eigen::Vector3d p, q, n;
+};
+
+Bounding bounding_pair(const Eigen::Vector3d& body_centre, double body_radius,
+                       const Eigen::Vector3d& other_centre, double other_radius) {
+  const Eigen::Vector3d gap = body_centre - other_centre;
+  const double length = std::sqrt(gap.dot(gap));
+  const Eigen::Vector3d n = length >= kMinNormal ? Eigen::Vector3d(gap / length)
+                                                 : Eigen::Vector3d::UnitZ();
+  return {length - body_radius - other_radius, body_centre - body_radius * n,
+          other_centre + other_radius * n, n};
+}
+
+// One query: every (body, obstacle) pair in `pairs` (index body * m + obstacle
+// into the world's collision pairs), distances from coal through Pinocchio,
+// witnesses and rows for those within max_distance.
+nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_model_obj,
+                         nb::handle geom_data_obj, nb::handle placements_obj, IndexArray pairs,
+                         BoolArray gjk, double max_distance, Points local_centres,
+                         Points obstacle_centres, Radii body_radii, Radii obstacle_radii) {
+  const auto& model = unwrap<pinocchio::Model>(model_obj, "Model");
+  const auto& data = unwrap<pinocchio::Data>(data_obj, "Data");
+  const auto& geom_model = unwrap<pinocchio::GeometryModel>(geom_model_obj, "GeometryModel");
+  auto& geom_data = unwrap<pinocchio::GeometryData>(geom_data_obj, "GeometryData");
+
+  const nb::sequence placements = nb::borrow<nb::sequence>(placements_obj);
+  const std::size_t m = nb::len(placements);
+  const std::size_t n_objects = geom_model.geometryObjects.size();
+  if (m == 0 || n_objects < m) throw nb::value_error("obstacle_pairs: no obstacles in the world");
+  const std::size_t n_bodies = n_objects - m;
+  if (local_centres.shape(0) != n_bodies || obstacle_centres.shape(0) != m ||
+      gjk.shape(0) != n_bodies * m || geom_model.collisionPairs.size() != n_bodies * m ||
+      body_radii.shape(0) != n_bodies || obstacle_radii.shape(0) != m) {
+    throw nb::value_error("obstacle_pairs: shapes do not match the world");
+  }
+
+  pinocchio::updateGeometryPlacements(model, data, geom_model, geom_data);
+  for (std::size_t o = 0; o < m; ++o) {
+    geom_data.oMg[n_bodies + o] = unwrap<pinocchio::SE3>(placements[o], "SE3");
+  }
+
+  const std::size_t count = pairs.shape(0);
+  std::vector<std::int64_t> keep;
+  keep.reserve(count);
+  Eigen::VectorXd d_all(count);
+  auto body_centre = [&](std::size_t body) -> Eigen::Vector3d {
+    return geom_data.oMg[body].act(
+        Eigen::Vector3d(local_centres(body, 0), local_centres(body, 1), local_centres(body, 2)));
+  };
+  auto obstacle_centre = [&](std::size_t o) {
+    return Eigen::Vector3d(obstacle_centres(o, 0), obstacle_centres(o, 1), obstacle_centres(o, 2));
+  };
+  std::vector<std::pair<std::size_t, Bounding>> lost;  // (i, fallback) of pairs coal failed on
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::int64_t k = pairs(i);
+    if (k < 0 || std::size_t(k) >= n_bodies * m) throw nb::index_error("obstacle_pairs: bad pair");
+    // Start every GJK pair from coal's default guess: the same q gives the
+    // same result whatever the queries before it.
+    if (gjk(k)) reset_guess(geom_data.distanceRequests[k]);
+    const coal::DistanceResult& result =
+        pinocchio::computeDistance(geom_model, geom_data, pinocchio::PairIndex(k));
+    d_all[i] = result.min_distance;
+    if (failed(result)) {
+      if (recompute_failed(geom_model, geom_data, std::size_t(k))) {
+        d_all[i] = geom_data.distanceResults[k].min_distance;
+      } else {
+        const std::size_t body = std::size_t(k) / m, o = std::size_t(k) % m;
+        lost.emplace_back(i, bounding_pair(body_centre(body), body_radii(body),
+                                           obstacle_centre(o), obstacle_radii(o)));
+        d_all[i] = lost.back().second.d;
+      }
+    }
+    if (d_all[i] <= max_distance) keep.push_back(std::int64_t(i));
+  }
+
+  const Eigen::Index K = Eigen::Index(keep.size());
+  const Eigen::Index nv = model.nv;
+  RowMatrix3 P(K, 3), Q(K, 3), N(K, 3);
+  RowMatrix J(K, nv);
+  Eigen::VectorXd d(K);
+  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> index(K);
+  pinocchio::Data::Matrix6x J_joint(6, nv);
+  for (Eigen::Index r = 0; r < K; ++r) {
+    const std::int64_t i = keep[r];
+    const std::int64_t k = pairs(i);
+    const std::size_t body = std::size_t(k) / m, obstacle = std::size_t(k) % m;
+    const coal::DistanceResult& result = geom_data.distanceResults[k];
+    index[r] = i;
+    d[r] = d_all[i];
+    Eigen::Vector3d p = result.nearest_points[0];
+    Q.row(r) = result.nearest_points[1].transpose();
+    Eigen::Vector3d n = -result.normal;  // coal's normal points from the body (o1) to the obstacle
+    for (const auto& [j, fallback] : lost) {
+      if (j == std::size_t(i)) {
+        p = fallback.p;
+        Q.row(r) = fallback.q.transpose();
+        n = fallback.n;
+      }
+    }
+    P.row(r) = p.transpose();
+    if (std::sqrt(n.squaredNorm()) < kMinNormal) {
+      // No normal (two capsules whose axes cross): the obstacle's centre to the body's.
+      n = body_centre(body) - obstacle_centre(obstacle);
+      if (std::sqrt(n.squaredNorm()) < kMinNormal) n = Eigen::Vector3d::UnitZ();
+    }
+    n /= std::sqrt(n.squaredNorm());
+    N.row(r) = n.transpose();
+    // n^T (v + w x p) = [n; p x n]^T [v; w], [v; w] the body joint's columns of
+    // data.J (WORLD convention), zero on the joints that do not support it.
+    const Eigen::Vector3d pxn = p.cross(n);
+    J_joint.setZero();
+    pinocchio::getJointJacobian(model, data, geom_model.geometryObjects[body].parentJoint,
+                                pinocchio::WORLD, J_joint);
+    J.row(r) = n.transpose() * J_joint.topRows<3>() + pxn.transpose() * J_joint.bottomRows<3>();
+  }
+  return nb::make_tuple(index, d, P, Q, N, J);
+}
+
+}  // namespace
+
+NB_MODULE(_distances, m) {
+  m.doc() = "Closest points and distance rows of robot-obstacle pairs (Pinocchio + coal, C++).";
+  m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  m.attr("COAL_VERSION") = COAL_VERSION;
+  m.attr("BOOST_VERSION") = BOOST_VERSION;
+  m.def("obstacle_pairs", &obstacle_pairs, nb::arg("model"), nb::arg("data"),
+        nb::arg("geom_model"), nb::arg("geom_data"), nb::arg("placements"), nb::arg("pairs"),
+        nb::arg("gjk"), nb::arg("max_distance"), nb::arg("local_centres"),
+        nb::arg("obstacle_centres"), nb::arg("body_radii"), nb::arg("obstacle_radii"),
+        "(index, d, P, Q, N, J) of the pairs within max_distance: see "
+        "hqp.robots.state.RobotState._distance_arrays.");
+}

@@ -1,0 +1,229 @@
+"""The compiled distance kernel (``hqp.robots._distances``) against its numpy reference.
+
+The kernel computes the robot-obstacle distances through Pinocchio's and coal's
+C++ API and forms the rows ``J_d = nᵀ J_p`` in one call; the reference reads
+coal's results back pair by pair in Python. Both must give the same arrays on
+every robot, every obstacle shape, moving or not, and the same closed-loop run.
+"""
+
+from __future__ import annotations
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+from _robot_fixtures import robot
+
+from hqp import control, errors, robots
+from hqp import tasks as T
+from hqp.robots import distances
+
+ROBOTS = ("panda", "ur5", "kinova", "xarm7", "solo12", "go1", "g1", "dual_panda", "humanoid")
+
+
+@pytest.fixture
+def kernel():
+    """Run a test's body under a distance kernel, restoring the choice afterwards."""
+    previous = distances.set_distance_kernel("auto")
+    yield distances.set_distance_kernel
+    distances.set_distance_kernel(previous)
+
+
+def both(kernel, query):
+    """``query()`` under the numpy reference, then under the compiled kernel."""
+    out = []
+    for choice in ("python", "compiled"):
+        kernel(choice)
+        out.append(query())
+    return out
+
+
+def assert_same(a: robots.distances.PairArrays | None, b, *, atol=1e-12):
+    assert (a is None) == (b is None)
+    if a is None:
+        return
+    for field in a._fields:
+        x, y = getattr(a, field), getattr(b, field)
+        assert x.shape == y.shape, field
+        assert not y.flags.writeable, field
+        np.testing.assert_allclose(y, x, rtol=0, atol=atol, err_msg=field)
+
+
+def test_the_compiled_distance_kernel_is_built_and_matches_the_imported_libraries():
+    # `pip install` builds it; a build without it would silently run 3x slower ticks.
+    assert distances.distance_kernel_status().startswith("compiled"), (
+        distances.distance_kernel_status()
+    )
+
+
+def test_an_unknown_distance_kernel_is_refused_and_the_choice_is_kept(kernel):
+    kernel("python")
+    with pytest.raises(errors.InvalidOptionError, match="one of"):
+        kernel("fast")
+    with pytest.raises(ValueError):
+        kernel(None)  # type: ignore[arg-type]
+    assert distances.distance_kernel_status() == "python (chosen)"
+
+
+def _obstacles(rng: np.random.Generator, near: np.ndarray, *, moving: bool) -> list:
+    """One obstacle of every kind around ``near``: closed-form shapes and GJK shapes."""
+    obstacles = [
+        robots.Sphere(0.06, position=near + rng.normal(0, 0.08, 3)),
+        robots.Box((0.1, 0.2, 0.05), position=near + rng.normal(0, 0.1, 3)),
+        robots.Capsule(0.03, 0.2, position=near + rng.normal(0, 0.1, 3)),
+        robots.Obstacle(
+            coal.Cylinder(0.04, 0.15), pose=None, position=near + rng.normal(0, 0.1, 3), name=None
+        ),
+        robots.Obstacle(
+            coal.Ellipsoid(0.05, 0.08, 0.03),
+            pose=None,
+            position=near + rng.normal(0, 0.1, 3),
+            name=None,
+        ),
+    ]
+    if moving:
+        for ob in obstacles[::2]:
+            ob.set_velocity(rng.normal(0, 0.3, 3), angular_velocity=rng.normal(0, 1.0, 3))
+    return obstacles
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_kernel_gives_the_references_pairs_on_every_robot_and_obstacle_shape(kernel, name):
+    r = robot(name)
+    rng = np.random.default_rng(7)
+    checked = 0
+    for trial in range(12):
+        q = r.random_configuration(rng)
+        body = r.geometry_names[int(rng.integers(len(r.geometry_names)))]
+        near = r.state(q).geometry_placement(body).translation
+        obstacles = _obstacles(rng, near, moving=trial % 2 == 1)
+        for max_distance, bodies in ((0.25, None), (np.inf, None), (0.1, [body])):
+            a, b = both(
+                kernel,
+                lambda: r.state(q).distance_arrays(  # noqa: B023
+                    obstacles,  # noqa: B023
+                    max_distance=max_distance,  # noqa: B023
+                    bodies=bodies,  # noqa: B023
+                ),
+            )
+            assert_same(a, b)
+            checked += 0 if a is None else len(a.distance)
+    assert checked > 50  # the draws put obstacles near the bodies, not all far away
+
+
+def test_the_kernel_prefilters_many_obstacles_as_the_reference_does(kernel):
+    # Past PREFILTER_PAIRS the bounding spheres drop far pairs before coal is called.
+    r = robot("panda")
+    rng = np.random.default_rng(3)
+    q = r.random_configuration(rng)
+    obstacles = [robots.Sphere(0.04, position=rng.uniform(-0.6, 0.6, 3)) for _ in range(20)]
+    assert len(r.geometry_names) * len(obstacles) > robots.RobotState.PREFILTER_PAIRS
+    a, b = both(kernel, lambda: r.state(q).distance_arrays(obstacles, max_distance=0.3))
+    assert a is not None and len(a.distance) > 3
+    assert_same(a, b)
+
+
+def test_the_kernel_gives_a_unit_normal_where_coal_has_none(kernel):
+    # A sphere centred on a capsule's axis: coal's witness points coincide with no
+    # normal; both kernels fall back to the centre-to-centre direction.
+    arm = robots.load("planar", n=3)
+    sphere = robots.Sphere(0.05, position=[0.25, 0.0, 0.0])
+    a, b = both(kernel, lambda: arm.state(np.zeros(3)).distance_arrays([sphere]))
+    assert_same(a, b)
+    assert np.allclose(np.linalg.norm(b.normal, axis=1), 1.0, atol=1e-12)
+    assert np.all(np.isfinite(b.jacobian))
+
+
+def test_the_same_configuration_gives_the_same_rows_whatever_was_queried_before(kernel):
+    # coal's GJK keeps a guess between queries; both kernels start every GJK pair afresh.
+    r = robot("xarm7")
+    rng = np.random.default_rng(11)
+    q = r.random_configuration(rng)
+    near = r.state(q).geometry_placement(r.geometry_names[-1]).translation
+    obstacles = _obstacles(rng, near, moving=False)
+    kernel("compiled")
+    first = r.state(q).distance_arrays(obstacles, max_distance=0.5)
+    for _ in range(5):
+        r.state(r.random_configuration(rng)).distance_arrays(obstacles, max_distance=0.5)
+    again = r.state(q).distance_arrays(obstacles, max_distance=0.5)
+    assert_same(first, again, atol=0.0)
+
+
+@pytest.mark.parametrize("name", ["panda", "kinova", "g1"])
+def test_a_closed_loop_with_moving_obstacles_runs_the_same_under_both_kernels(kernel, name):
+    # 300 ticks of a controller whose obstacles sweep through the robot: the same
+    # joint trajectory to rounding, the obstacle level active on most ticks.
+    r = robot(name)
+    state = r.state(r.q0)
+    frame = r.ee_frame if r.ee_frame is not None else r.frames[-1]
+    home, com = state.placement(frame), state.com.copy()
+    runs = []
+    for choice in ("python", "compiled"):
+        kernel(choice)
+        balls = [
+            robots.Sphere(0.05, position=home.translation + np.array([0.25, -0.2, 0.0])),
+            robots.Sphere(0.04, position=com + np.array([0.3, 0.2, 0.1])),
+        ]
+        limit = T.ObstacleLimit(balls, d_safe=0.03, d_influence=0.25)
+        ee = T.FrameTask(frame, home, gain=2.0, name="ee")
+        stack = T.Stack([T.JointLimit(r), limit, ee, T.PostureTask(r, r.q0, gain=0.5)])
+        ctrl = control.Controller(r, stack, dt=0.01)
+        q, qs, active = r.q0.copy(), [], 0
+        for _ in range(300):
+            for ball, sign in zip(balls, (1.0, -1.0), strict=True):
+                velocity = sign * np.array([-0.2, 0.15, 0.0])
+                ball.set_pose(
+                    pin.SE3(np.eye(3), ball.position + 0.01 * velocity), velocity=velocity
+                )
+            step = ctrl.step(q)
+            q = step.q
+            qs.append(q)
+            active += step.min_distance < 0.25
+        runs.append((np.array(qs), active))
+    (q_py, active_py), (q_c, active_c) = runs
+    assert active_py == active_c and active_c > 100
+    np.testing.assert_allclose(q_c, q_py, rtol=0, atol=1e-9)
+
+
+# An ellipsoid 7 cm into a UR5 forearm: coal's EPA gives up at the module's 1e-12
+# tolerance (-DBL_MAX and witness points of 1e307 m, rows of inf before the fix).
+UR5_Q = np.array([6.050137, 5.298076, 1.975097, 2.688146, 3.965148, -1.846475])
+ELLIPSOID_AT = np.array([0.449549, -0.038703, 0.095508])
+
+
+def _ellipsoid() -> robots.Obstacle:
+    return robots.Obstacle(
+        coal.Ellipsoid(0.05, 0.08, 0.03), pose=None, position=ELLIPSOID_AT, name="ellipsoid"
+    )
+
+
+def test_a_pair_coals_epa_gives_up_on_is_computed_again_at_a_looser_tolerance(kernel):
+    r = robot("ur5")
+    ellipsoid = _ellipsoid()
+    a, b = both(kernel, lambda: r.state(UR5_Q).distance_arrays([ellipsoid]))
+    assert_same(a, b)
+    forearm = r.geometry_names.index("forearm_link_0")
+    (row,) = np.flatnonzero(b.body == forearm)
+    # EPA at 1e-10 and at coal's default 1e-6 agree on the depth to 1e-6 m.
+    assert b.distance[row] == pytest.approx(-0.071636, abs=2e-6)
+    assert np.all(np.abs(b.point) < 2.0) and np.all(np.isfinite(b.jacobian))
+    assert np.allclose(np.linalg.norm(b.normal, axis=1), 1.0)
+
+
+def test_a_pair_coal_fails_at_every_tolerance_gets_its_bounding_spheres_lower_bound(
+    kernel, monkeypatch
+):
+    # Forced on the reference (no retries): the depth is over-estimated, never under.
+    r = robot("ur5")
+    monkeypatch.setattr(distances, "EPA_RETRY_TOLERANCES", ())
+    kernel("python")
+    arrays = r.state(UR5_Q).distance_arrays([_ellipsoid()])
+    forearm = r.geometry_names.index("forearm_link_0")
+    (row,) = np.flatnonzero(arrays.body == forearm)
+    assert arrays.distance[row] < -0.071636
+    centre = r.state(UR5_Q)._geometry_centres()[forearm]
+    gap = np.linalg.norm(centre - ELLIPSOID_AT)
+    radius = r.bodies.radii[forearm] + _ellipsoid().bounding_radius
+    assert arrays.distance[row] == pytest.approx(gap - radius, abs=1e-12)
+    np.testing.assert_allclose(arrays.normal[row], (centre - ELLIPSOID_AT) / gap, atol=1e-12)
+    assert np.all(np.isfinite(arrays.jacobian))
