@@ -139,24 +139,29 @@ class Level:
         Raises:
             InvalidLevelError: A non-finite entry (naming the level and the array).
         """
-        label = f"level {name!r}" if name is not None else "level"
-        # A NaN or inf entry makes the sum NaN or inf: the element-wise check
-        # runs only then (or when a finite sum overflows).
-        for what, a in (("A", A), ("b", b), ("C", C)):
-            if a is not None and not math.isfinite(a.sum()) and not np.isfinite(a).all():
-                raise InvalidLevelError(f"{label}: {what} has a non-finite entry")
-        for what, a in (("lower", lower), ("upper", upper)):
-            if a is not None and math.isnan(a.sum()) and np.isnan(a).any():
-                raise InvalidLevelError(f"{label}: {what} has a NaN entry")
+        # A NaN or inf entry makes an array's sum NaN or inf (a NaN bound makes
+        # it NaN): the element-wise check, and the label, only then (or when a
+        # finite sum overflows).
+        add = np.add.reduce
+        if (
+            (A is not None and not math.isfinite(add(A, None)))
+            or (b is not None and not math.isfinite(add(b, None)))
+            or (C is not None and not math.isfinite(add(C, None)))
+            or (lower is not None and math.isnan(add(lower, None)))
+            or (upper is not None and math.isnan(add(upper, None)))
+        ):
+            _check_rows(name, A, b, C, lower, upper)
         self = object.__new__(cls)
-        object.__setattr__(self, "A", A)
-        object.__setattr__(self, "b", b)
-        object.__setattr__(self, "C", C)
-        object.__setattr__(self, "lower", lower)
-        object.__setattr__(self, "upper", upper)
-        object.__setattr__(self, "name", name)
-        n = (A if A is not None else C).shape[1]
-        object.__setattr__(self, "n", int(n))
+        # The fields straight into the instance dict (a frozen dataclass's
+        # __setattr__ refuses them; object.__setattr__ per field costs more).
+        d = self.__dict__
+        d["A"] = A
+        d["b"] = b
+        d["C"] = C
+        d["lower"] = lower
+        d["upper"] = upper
+        d["name"] = name
+        d["n"] = (A if A is not None else C).shape[1]
         return self
 
     @property
@@ -184,6 +189,28 @@ class Level:
     def __repr__(self) -> str:
         label = "" if self.name is None else f"{self.name!r}, "
         return f"Level({label}n={self.n}, eq={self.n_eq}, ineq={self.n_ineq})"
+
+
+def _check_rows(
+    name: str | None,
+    A: np.ndarray | None,
+    b: np.ndarray | None,
+    C: np.ndarray | None,
+    lower: np.ndarray | None,
+    upper: np.ndarray | None,
+) -> None:
+    """:meth:`Level.from_rows`'s element-wise check: raise naming the first bad array.
+
+    Raises:
+        InvalidLevelError: A non-finite entry of ``A``, ``b`` or ``C``, or a NaN bound.
+    """
+    label = f"level {name!r}" if name is not None else "level"
+    for what, a in (("A", A), ("b", b), ("C", C)):
+        if a is not None and not np.isfinite(a).all():
+            raise InvalidLevelError(f"{label}: {what} has a non-finite entry")
+    for what, a in (("lower", lower), ("upper", upper)):
+        if a is not None and np.isnan(a).any():
+            raise InvalidLevelError(f"{label}: {what} has a NaN entry")
 
 
 def row_violation(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
