@@ -7,6 +7,7 @@ import logging
 import math
 import time
 from collections.abc import Sequence
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -113,24 +114,11 @@ def solve(
     levels = _check_levels(levels)
     if not isinstance(backend, str) or backend not in BACKENDS:
         raise UnknownBackendError(f"unknown backend {backend!r}; choose one of {list(BACKENDS)}")
-    given = {
-        k
-        for k, v in {
-            "solver": solver,
-            "damping": damping,
-            "priority_weights": priority_weights,
-            "alpha": alpha,
-            "kernel": None if isinstance(kernel, str) and kernel == "auto" else kernel,
-        }.items()
-        if v is not None
-    }
-    extra = given - _OPTIONS[backend]
-    if extra:
-        takes = sorted(_OPTIONS[backend]) or "no options"
-        raise InvalidOptionError(
-            f"backend {backend!r} does not take {sorted(extra)}; it takes {takes}"
-        )
-    tolerance = positive(tolerance, "tolerance")
+    # "hqp" takes solver, damping and kernel: only the other two can be extra.
+    if backend != "hqp" or priority_weights is not None or alpha is not None:
+        _check_options(backend, solver, damping, priority_weights, alpha, kernel)
+    if not (type(tolerance) is float and 0.0 < tolerance < math.inf):
+        tolerance = positive(tolerance, "tolerance")
     phi = (
         None
         if phi_dot is None
@@ -143,13 +131,11 @@ def solve(
         lam = 0.0 if damping is None else _level_dampings(damping, len(levels))
         t0 = time.perf_counter()
         if compiled:
-            from hqp.backends.compiled import KERNEL_SOLVER, solve_cascade_compiled
-
-            qp_solver = KERNEL_SOLVER
+            kernel_module = _compiled_module()
+            qp_solver = kernel_module.KERNEL_SOLVER
             fallback = check_solver(DEFAULT_FALLBACK if solver is None else solver)
-            cascade = solve_cascade_compiled(
-                levels, damping=lam, phi_dot=phi, fallback_solver=fallback
-            )
+            # Levels, damping, phi_dot and fallback are checked: not again in there.
+            cascade = kernel_module._solve_checked(levels, lam, phi, fallback)
         else:
             qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
             with blas_threads(levels[0].n):
@@ -254,6 +240,45 @@ def compiled_kernel_available() -> bool:
 
 
 _KERNEL_AVAILABLE: bool | None = None
+_COMPILED: ModuleType | None = None
+
+
+def _compiled_module() -> ModuleType:
+    """:mod:`hqp.backends.compiled`, imported on first use (it needs the built kernel)."""
+    global _COMPILED
+    if _COMPILED is None:
+        from hqp.backends import compiled
+
+        _COMPILED = compiled
+    return _COMPILED
+
+
+def _check_options(
+    backend: str,
+    solver: object,
+    damping: object,
+    priority_weights: object,
+    alpha: object,
+    kernel: object,
+) -> None:
+    """Refuse the options :func:`solve` was given that ``backend`` does not take."""
+    given = {
+        k
+        for k, v in {
+            "solver": solver,
+            "damping": damping,
+            "priority_weights": priority_weights,
+            "alpha": alpha,
+            "kernel": None if isinstance(kernel, str) and kernel == "auto" else kernel,
+        }.items()
+        if v is not None
+    }
+    extra = given - _OPTIONS[backend]
+    if extra:
+        takes = sorted(_OPTIONS[backend]) or "no options"
+        raise InvalidOptionError(
+            f"backend {backend!r} does not take {sorted(extra)}; it takes {takes}"
+        )
 
 
 def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:
@@ -262,10 +287,18 @@ def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:
         isinstance(damping, np.ndarray) and damping.ndim > 0
     )
     if not per_level:  # one number (a string, a bool or a dict is refused there)
+        if type(damping) is float and 0.0 <= damping < math.inf:
+            return damping
         return non_negative(damping, "damping")
     values = tuple(damping)
     if len(values) != k:
         raise InvalidOptionError(f"damping has {len(values)} entries for {k} levels")
+    # Floats in range (a controller's) are what non_negative would return.
+    for v in values:
+        if not (type(v) is float and 0.0 <= v < math.inf):
+            break
+    else:
+        return values
     return tuple(non_negative(v, f"damping[{i}]") for i, v in enumerate(values))
 
 

@@ -139,9 +139,49 @@ def solve_cascade_compiled(
         if phi.shape != (n,) or not np.all(np.isfinite(phi)):
             raise InvalidOptionError(f"phi_dot must be a finite vector of {n} entries")
     fallback = None if fallback_solver is None else _fallback(fallback_solver)
+    return _solve(arrays, tuple(shape), n, lams, phi, fallback, warm_start)
+
+
+def _solve_checked(
+    levels: Sequence[Level],
+    damping: float | Sequence[float],
+    phi_dot: np.ndarray | None,
+    fallback_solver: str,
+) -> CascadeResult:
+    """:func:`solve_cascade_compiled` of arguments :func:`hqp.solve` has checked already.
+
+    ``levels`` are ``Level`` objects of one width, ``damping`` is a float or
+    a tuple of floats (one per level), each finite and ≥ 0, ``phi_dot`` is
+    ``None`` or a finite float vector of that width, and ``fallback_solver``
+    is installed; nothing is checked again.
+    """
+    arrays = []
+    shape = []
+    for level in levels:
+        A, C = level.A, level.C
+        arrays.append((A, level.b, C, level.lower, level.upper))
+        shape.append(
+            (level.n, None if A is None else A.shape[0], None if C is None else C.shape[0])
+        )
+    lams = damping if type(damping) is float else list(damping)
+    return _solve(
+        arrays, tuple(shape), shape[0][0], lams, phi_dot, _fallback(fallback_solver), True
+    )
+
+
+def _solve(
+    arrays: list[tuple],
+    shape: tuple,
+    n: int,
+    lams: float | list[float],
+    phi: np.ndarray | None,
+    fallback: Callable[..., tuple[np.ndarray | None, str | None]] | None,
+    warm_start: bool,
+) -> CascadeResult:
+    """One call of the kernel kept for ``shape`` on checked arguments."""
     x = np.empty(n)
     partial = np.empty((len(arrays), n))
-    _, methods, solvers, times, failed, minimum_norm, _, used = _kernel(tuple(shape)).solve(
+    _, methods, solvers, times, failed, minimum_norm, _, used = _kernel(shape).solve(
         arrays,
         lams,
         warm_start,
