@@ -76,6 +76,7 @@ class PriorityGuard:
         self._beta: list[float] = []
         self._mu: list[float] = []
         self._steps: NDArray[np.float64] | None = None  # (levels, n): last tick's Δ_k
+        self._steps_sq: NDArray[np.float64] | None = None  # (levels,): their ||Δ_k||²
         self._predicted: dict[str, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
         self._order: Levels | None = None
 
@@ -84,6 +85,7 @@ class PriorityGuard:
         self._beta = []
         self._mu = []
         self._steps = None
+        self._steps_sq = None
         self._predicted = {}
         self._order = None
 
@@ -107,7 +109,7 @@ class PriorityGuard:
             self._order = order
             self._beta = [1.0] * len(order)
             self._mu = [1.0] * len(order)
-            self._steps = None
+            self._steps = self._steps_sq = None
             self._predicted = {}
         for j, level in enumerate(order):
             disturbed = False
@@ -145,23 +147,26 @@ class PriorityGuard:
         """
         if not solution.partial:
             return solution.x
-        partial = np.array(solution.partial)
-        steps = partial.copy()
-        steps[1:] -= partial[:-1]  # Δ_k = x_k − x_{k−1}
+        steps = np.array(solution.partial)
+        # In place, numpy reads the overlapping rows as they were: Δ_k = x_k − x_{k−1}.
+        steps[1:] -= steps[:-1]
         v = np.array(scales) @ steps
-        v += scales[-1] * (solution.x - partial[-1])
+        v += scales[-1] * (solution.x - solution.partial[-1])
         self._adapt_damping(steps)
         return v
 
     def _adapt_damping(self, steps: NDArray[np.float64]) -> None:
         """Levenberg–Marquardt's rule on each level's step (see the module docstring)."""
-        last, self._steps = self._steps, steps
+        last, last_sq = self._steps, self._steps_sq
+        # ||Δ_k||² kept for the next tick, which compares its steps with these.
+        sq = (steps * steps).sum(axis=1)
+        self._steps, self._steps_sq = steps, sq
         if len(self._mu) < len(steps):
             self._mu += [1.0] * (len(steps) - len(self._mu))
         if last is None or last.shape != steps.shape:
             return
         dots = (steps * last).sum(axis=1)
-        norms = np.sqrt((steps * steps).sum(axis=1) * (last * last).sum(axis=1))
+        norms = np.sqrt(sq * last_sq)
         reversed_ = ((norms > 0.0) & (dots < -0.5 * norms)).tolist()
         for k, flipped in enumerate(reversed_):
             if flipped:
