@@ -176,14 +176,15 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
   RowMatrix3 P(K, 3), Q(K, 3), N(K, 3);
   RowMatrix J(K, nv);
   Eigen::VectorXd d(K);
-  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> index(K);
+  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> bodies(K), obstacles(K);
   pinocchio::Data::Matrix6x J_joint(6, nv);
   for (Eigen::Index r = 0; r < K; ++r) {
     const std::int64_t i = keep[r];
     const std::int64_t k = pairs(i);
     const std::size_t body = std::size_t(k) / m, obstacle = std::size_t(k) % m;
     const coal::DistanceResult& result = geom_data.distanceResults[k];
-    index[r] = i;
+    bodies[r] = std::int64_t(body);
+    obstacles[r] = std::int64_t(obstacle);
     d[r] = d_all[i];
     Eigen::Vector3d p = result.nearest_points[0];
     Q.row(r) = result.nearest_points[1].transpose();
@@ -211,7 +212,7 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
                                 pinocchio::WORLD, J_joint);
     J.row(r) = n.transpose() * J_joint.topRows<3>() + pxn.transpose() * J_joint.bottomRows<3>();
   }
-  return nb::make_tuple(index, d, P, Q, N, J);
+  return nb::make_tuple(bodies, obstacles, d, P, Q, N, J);
 }
 
 }  // namespace
@@ -225,6 +226,6 @@ NB_MODULE(_distances, m) {
         nb::arg("geom_model"), nb::arg("geom_data"), nb::arg("placements"), nb::arg("pairs"),
         nb::arg("gjk"), nb::arg("max_distance"), nb::arg("local_centres"),
         nb::arg("obstacle_centres"), nb::arg("body_radii"), nb::arg("obstacle_radii"),
-        "(index, d, P, Q, N, J) of the pairs within max_distance: see "
+        "(body, obstacle, d, P, Q, N, J) of the pairs within max_distance: see "
         "hqp.robots.state.RobotState._distance_arrays.");
 }

@@ -282,6 +282,8 @@ class PairArrays(NamedTuple):
         normal: (K, 3) unit normals from the obstacle to the body.
         jacobian: (K, nv) rows ``J_d = nᵀ J_o``.
         other_velocity: (K, 3) velocities of the obstacles' closest points (m/s).
+        approach_speed: (K,) ``n_oᵀ v_o`` of each pair (m/s): how fast the
+            obstacle closes the distance by its own motion.
     """
 
     body: NDArray[np.intp]
@@ -292,11 +294,7 @@ class PairArrays(NamedTuple):
     normal: NDArray[np.float64]
     jacobian: NDArray[np.float64]
     other_velocity: NDArray[np.float64]
-
-    @property
-    def approach_speed(self) -> NDArray[np.float64]:
-        """(K,) ``n_oᵀ v_o`` of each pair (m/s)."""
-        return np.einsum("ij,ij->i", self.normal, self.other_velocity)
+    approach_speed: NDArray[np.float64]
 
 
 def _parent_frame(model: pin.Model, obj: pin.GeometryObject) -> int:
@@ -511,8 +509,8 @@ class ObstacleWorld:
 
         ``data`` must hold the joint Jacobians (``computeJointJacobians``). Returns
         ``None`` when the kernel is not in use (see :func:`set_distance_kernel`),
-        else ``(index, d, P, Q, N, J)`` of the pairs within ``max_distance``:
-        ``index`` into ``pairs``, signed distances, witness points on the bodies
+        else ``(body, obstacle, d, P, Q, N, J)`` of the pairs within ``max_distance``:
+        each pair's body and obstacle index, signed distances, witness points on the bodies
         and on the obstacles, unit normals from obstacle to body (the
         degenerate ones as :func:`witnesses` gives them) and the rows
         ``J_d = nᵀ J_p`` (K, nv), all world frame.

@@ -603,25 +603,26 @@ class RobotState:
             if found is None:
                 return None
             close, d, P, Q, N, rows = found
+            body_of, obstacle_of = close // m, close % m
         else:
-            keep, d, P, Q, N, rows = compiled
-            if keep.size == 0:
+            body_of, obstacle_of, d, P, Q, N, rows = compiled
+            if d.size == 0:
                 return None
-            close = pairs[keep]
             for a in (P, Q, N, rows):
                 a.setflags(write=False)
-        K = close.size
-        body_of, obstacle_of = np.divmod(close, m)
+        K = d.size
         # The velocity of each obstacle's closest point: v + ω × (p − o).
         V = np.zeros((K, 3))
+        moving = False
         for o, (_, centre_o, twist) in enumerate(snapshots):
             if twist is not STILL:
+                moving = True
                 sel = obstacle_of == o
                 V[sel] = twist[:3] + np.cross(twist[3:], Q[sel] - centre_o)
-        V.setflags(write=False)
-        for a in (d, body_of, obstacle_of):
+        approach = np.einsum("ij,ij->i", N, V) if moving else np.zeros(K)
+        for a in (d, body_of, obstacle_of, V, approach):
             a.setflags(write=False)
-        return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V)
+        return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V, approach)
 
     def _distance_arrays_python(
         self,
