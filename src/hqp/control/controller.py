@@ -229,7 +229,7 @@ def _velocity(
     lam = options.effective_damping
     if lam is not None:
         if damping_factors and options.backend == "hqp":
-            kwargs["damping"] = tuple(lam * f for f in damping_factors)
+            kwargs["damping"] = tuple([lam * f for f in damping_factors])
         else:
             kwargs["damping"] = lam
     if options.backend == "priority_dls":
@@ -419,7 +419,7 @@ def _report(
             obj = None if objectives is None else objectives.get(item.name)
             if obj is not None and obj.error is not None and isinstance(item, Task):
                 e = obj.error
-                errors[item.name] = float(np.sqrt(e @ e))
+                errors[item.name] = math.sqrt(e @ e)
                 continue
             m = item.measure(state)
             errors[item.name] = m.error
@@ -456,7 +456,7 @@ def _integrate(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], dt:
 
 
 def _order_names(order: Levels) -> tuple[tuple[str, ...], ...]:
-    return tuple(tuple(t.name for t in level) for level in order)
+    return tuple([tuple([t.name for t in level]) for level in order])
 
 
 def step(

@@ -43,7 +43,6 @@ def build_level(
         objectives: If given, each task's own (unweighted) rows are stored
             in it by task name.
     """
-    nv = tick.state.model.nv
     A: list[np.ndarray] = []
     b: list[np.ndarray] = []
     C: list[np.ndarray] = []
@@ -75,7 +74,7 @@ def build_level(
         C.append(con.C)
         lo.append(con.lower)
         hi.append(con.upper)
-    name = level_name(items)
+    name = " + ".join([t.name for t in items])  # level_name(items), without its call
     Am = bm = Cm = lom = him = None
     if A:
         Am, bm = (A[0], b[0]) if len(A) == 1 else (np.vstack(A), np.concatenate(b))
@@ -85,6 +84,7 @@ def build_level(
         else:
             Cm, lom, him = np.vstack(C), np.concatenate(lo), np.concatenate(hi)
     if Am is None and Cm is None:
+        nv = tick.state.model.nv
         Am, bm = np.zeros((0, nv)), np.zeros(0)
     # The rows come from the stack's own entries, in the right shapes: one
     # finite check instead of the constructor's validation and copies.

@@ -70,10 +70,13 @@ class JointLimit(Limit):
         self._iv = robot.joint_velocity_indices
         bounded = robot.joint_position_bounded
         self._bounded = bounded
+        # Every joint bounded (an arm): the position rows need no -inf/+inf fill.
+        self._all_bounded = bool(bounded.all())
         self._iq = robot.joint_position_indices[bounded]
         self._lo = robot.position_lower[self._iq] + margin
         self._hi = robot.position_upper[self._iq] - margin
         self._vmax = robot.velocity_limit[self._iv] if velocity else np.full(self._iv.size, np.inf)
+        self._neg_vmax = -self._vmax
         if acceleration is None:
             self.acceleration = None
         else:
@@ -122,11 +125,15 @@ class JointLimit(Limit):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """:meth:`bounds` at ``q_full`` for a checked ``dt`` (a tick's)."""
         rate = 1.0 / dt if self.gain is None else self.gain
-        lo_pos = np.full(self._iv.size, -np.inf)
-        hi_pos = np.full(self._iv.size, np.inf)
         q = q_full[self._iq]
-        lo_pos[self._bounded] = rate * (self._lo - q)
-        hi_pos[self._bounded] = rate * (self._hi - q)
+        if self._all_bounded:
+            lo_pos = rate * (self._lo - q)
+            hi_pos = rate * (self._hi - q)
+        else:
+            lo_pos = np.full(self._iv.size, -np.inf)
+            hi_pos = np.full(self._iv.size, np.inf)
+            lo_pos[self._bounded] = rate * (self._lo - q)
+            hi_pos[self._bounded] = rate * (self._hi - q)
         if self.acceleration is not None:
             # A joint must still be able to stop before its limit braking at a_max:
             # v dt + v²/(2 a) ≤ q_max − q  ⇔  v ≤ a (√(dt² + 2 (q_max − q)/a) − dt).
@@ -139,7 +146,7 @@ class JointLimit(Limit):
             lo_pos[self._bounded] = np.maximum(
                 lo_pos[self._bounded], -a * (np.sqrt(dt * dt + 2.0 * room_lo / a) - dt)
             )
-        others_lo, others_hi = -self._vmax, self._vmax
+        others_lo, others_hi = self._neg_vmax, self._vmax
         if self.acceleration is not None:
             v = (
                 np.zeros(self._iv.size)
