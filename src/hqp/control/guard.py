@@ -147,11 +147,11 @@ class PriorityGuard:
         """
         if not solution.partial:
             return solution.x
-        steps = np.array(solution.partial)
-        # In place, numpy reads the overlapping rows as they were: Δ_k = x_k − x_{k−1}.
-        steps[1:] -= steps[:-1]
+        partial = np.array(solution.partial)
+        steps = partial.copy()
+        steps[1:] -= partial[:-1]  # Δ_k = x_k − x_{k−1}
         v = np.array(scales) @ steps
-        v += scales[-1] * (solution.x - solution.partial[-1])
+        v += scales[-1] * (solution.x - partial[-1])
         self._adapt_damping(steps)
         return v
 
@@ -188,11 +188,13 @@ class PriorityGuard:
         if solution is None or not solution.partial:
             return
         for j, level in enumerate(order):
-            lower = v - solution.partial[j]
+            lower = None  # v − x_j, computed for levels holding a goal task only
             for task in level:
                 obj = objectives.get(task.name)
                 if obj is None or not isinstance(task, Task) or task.kind != "goal":
                     continue
+                if lower is None:
+                    lower = v - solution.partial[j]
                 if obj.error is not None:
                     e = obj.error
                 else:
