@@ -197,11 +197,14 @@ Q_B = np.array([-0.0114, -0.4514, 0.4332, 2.2375, 0.2518, 1.1986, -0.5158])
 Q_A = np.array([-0.3342, 0.1599, 0.3241, 1.2722, 0.2173, 0.9777, 0.1198])
 
 
-def _com_over_hand(q_com, q_hand, *, with_hand=True, ticks=600):
+def _com_over_hand(q_com, q_hand, *, with_hand=True, ticks=600, idle_entry=False):
     r = robot("xarm7")
     com = T.ComTask(r.state(q_com).com.copy(), gain=5.0, name="com")
     hand = T.FrameTask("link_eef", r.state(q_hand).placement("link_eef"), gain=5.0, name="hand")
-    stack = T.Stack([T.JointLimit(r), com, *([hand] if with_hand else [])])
+    idle = [T.PostureTask(r, r.q0, name="idle posture")] if idle_entry else []
+    stack = T.Stack([T.JointLimit(r), com, *([hand] if with_hand else []), *idle])
+    if idle_entry:
+        stack.deactivate("idle posture")
     ctrl = control.Controller(r, stack, dt=DT)
     q = 0.5 * (r.position_lower + r.position_upper)
     v, errors = [], []
@@ -218,6 +221,15 @@ def test_the_xarm7_com_converges_under_a_hand_task_it_conflicts_with_and_nothing
     errors, v = _com_over_hand(Q_B, Q_A)
     # Before: the CoM held at 1.1e-3 m, the joints flipping at 3.1 rad/s every tick.
     assert alone[-1] < 1e-6
+    assert errors[-1] < 1e-9
+    assert np.abs(v[-100:]).max() < 1e-3
+
+
+def test_an_inactive_entry_in_the_stack_does_not_switch_the_priority_guard_off():
+    # The stack's active levels were a new tuple on every read while an entry was
+    # inactive, and the guard took each for a new order: it reset its trust every
+    # tick, and the CoM chattered under the hand task as it did without the guard.
+    errors, v = _com_over_hand(Q_B, Q_A, idle_entry=True)
     assert errors[-1] < 1e-9
     assert np.abs(v[-100:]).max() < 1e-3
 

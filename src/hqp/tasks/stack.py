@@ -66,6 +66,7 @@ class Stack(ExpressionOperators):
         self._levels = _check_levels(levels)
         self._inactive: frozenset[str] = frozenset()
         self._version = 0
+        self._active_cache: tuple[int, Levels] | None = None
         self._robots: weakref.WeakSet[Robot] = weakref.WeakSet()
 
     # ------------------------------------------------------------------ reading
@@ -90,12 +91,20 @@ class Stack(ExpressionOperators):
     def _active_levels(self) -> Levels:
         if not self._inactive:
             return self._levels
+        # One tuple per version: readers (the controller's priority guard) tell
+        # an unchanged order by identity, and a new tuple every read would look
+        # like a reorder every tick.
+        cached = self._active_cache
+        if cached is not None and cached[0] == self._version:
+            return cached[1]
         out = []
         for level in self._levels:
             kept = tuple(t for t in level if t.name not in self._inactive)
             if kept:
                 out.append(kept)
-        return tuple(out)
+        active = tuple(out)
+        self._active_cache = (self._version, active)
+        return active
 
     @property
     def active_levels(self) -> Levels:
