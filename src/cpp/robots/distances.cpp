@@ -173,10 +173,18 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
 
   const Eigen::Index K = Eigen::Index(keep.size());
   const Eigen::Index nv = model.nv;
-  RowMatrix3 P(K, 3), Q(K, 3), N(K, 3);
-  RowMatrix J(K, nv);
-  Eigen::VectorXd d(K);
-  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> bodies(K), obstacles(K);
+  // Two flat buffers, each quantity a contiguous block of them: numpy views of
+  // one buffer cost a fraction of one array each (about 1.5 µs an array here).
+  //   floats: d (K) | P (K, 3) | Q (K, 3) | N (K, 3) | J (K, nv), row-major
+  //   ints:   body (K) | obstacle (K)
+  Eigen::VectorXd floats(K * (10 + nv));
+  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> ints(2 * K);
+  Eigen::Map<Eigen::VectorXd> d(floats.data(), K);
+  Eigen::Map<RowMatrix3> P(floats.data() + K, K, 3), Q(floats.data() + 4 * K, K, 3),
+      N(floats.data() + 7 * K, K, 3);
+  Eigen::Map<RowMatrix> J(floats.data() + 10 * K, K, nv);
+  auto bodies = ints.head(K);
+  auto obstacles = ints.tail(K);
   pinocchio::Data::Matrix6x J_joint(6, nv);
   for (Eigen::Index r = 0; r < K; ++r) {
     const std::int64_t i = keep[r];
@@ -212,7 +220,7 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
                                 pinocchio::WORLD, J_joint);
     J.row(r) = n.transpose() * J_joint.topRows<3>() + pxn.transpose() * J_joint.bottomRows<3>();
   }
-  return nb::make_tuple(bodies, obstacles, d, P, Q, N, J);
+  return nb::make_tuple(ints, floats);
 }
 
 }  // namespace
@@ -226,6 +234,7 @@ NB_MODULE(_distances, m) {
         nb::arg("geom_model"), nb::arg("geom_data"), nb::arg("placements"), nb::arg("pairs"),
         nb::arg("gjk"), nb::arg("max_distance"), nb::arg("local_centres"),
         nb::arg("obstacle_centres"), nb::arg("body_radii"), nb::arg("obstacle_radii"),
-        "(body, obstacle, d, P, Q, N, J) of the pairs within max_distance: see "
+        "(ints, floats): body | obstacle, and d | P | Q | N | J, of the K pairs within "
+        "max_distance, each block contiguous; see "
         "hqp.robots.state.RobotState._distance_arrays.");
 }

@@ -518,7 +518,7 @@ class ObstacleWorld:
         kernel = _compiled_kernel()
         if kernel is None:
             return None
-        return kernel.obstacle_pairs(  # type: ignore[attr-defined]
+        ints, floats = kernel.obstacle_pairs(  # type: ignore[attr-defined]
             model,
             data,
             self.model,
@@ -531,6 +531,20 @@ class ObstacleWorld:
             obstacle_centres,
             body_radii,
             self._radii,
+        )
+        # The kernel packs each quantity as a contiguous block of two buffers:
+        # read-only views of them (read-only before slicing: views inherit it).
+        K = ints.size // 2
+        ints.setflags(write=False)
+        floats.setflags(write=False)
+        return (
+            ints[:K],
+            ints[K:],
+            floats[:K],
+            floats[K : 4 * K].reshape(K, 3),
+            floats[4 * K : 7 * K].reshape(K, 3),
+            floats[7 * K : 10 * K].reshape(K, 3),
+            floats[10 * K :].reshape(K, model.nv),
         )
 
     @property

@@ -605,11 +605,9 @@ class RobotState:
             close, d, P, Q, N, rows = found
             body_of, obstacle_of = close // m, close % m
         else:
-            body_of, obstacle_of, d, P, Q, N, rows = compiled
+            body_of, obstacle_of, d, P, Q, N, rows = compiled  # read-only views
             if d.size == 0:
                 return None
-            for a in (P, Q, N, rows):
-                a.setflags(write=False)
         K = d.size
         # The velocity of each obstacle's closest point: v + ω × (p − o).
         V = np.zeros((K, 3))
@@ -621,7 +619,7 @@ class RobotState:
                 V[sel] = twist[:3] + np.cross(twist[3:], Q[sel] - centre_o)
         approach = np.einsum("ij,ij->i", N, V) if moving else np.zeros(K)
         for a in (d, body_of, obstacle_of, V, approach):
-            a.setflags(write=False)
+            a.setflags(write=False)  # no-op on the kernel's views
         return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V, approach)
 
     def _distance_arrays_python(
