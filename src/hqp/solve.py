@@ -6,11 +6,12 @@ import functools
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from types import ModuleType
 from typing import Any
 
 import numpy as np
+import qpsolvers
 from numpy.typing import ArrayLike
 
 from hqp._checks import as_vector, in_interval, non_negative, number, positive
@@ -133,28 +134,37 @@ def solve(
         if compiled:
             kernel_module = _compiled_module()
             qp_solver = kernel_module.KERNEL_SOLVER
-            fallback = check_solver(DEFAULT_FALLBACK if solver is None else solver)
+            fallback = DEFAULT_FALLBACK if solver is None else solver
+            # check_solver sorts the installed list on every call: only for a miss.
+            if type(fallback) is not str or fallback not in qpsolvers.available_solvers:
+                fallback = check_solver(fallback)
             # Levels, damping, phi_dot and fallback are checked: not again in there.
-            cascade = kernel_module._solve_checked(levels, lam, phi, fallback)
+            x, methods, solvers, times, failed, minimum_norm, partial = (
+                kernel_module._solve_checked(levels, lam, phi, fallback)
+            )
         else:
             qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
             with blas_threads(levels[0].n):
                 cascade = solve_cascade(levels, solver=qp_solver, damping=lam, phi_dot=phi)
+            x, methods, solvers, times = cascade.x, cascade.methods, cascade.solvers, cascade.times
+            failed, minimum_norm, partial = cascade.failed, cascade.minimum_norm, cascade.partial
         elapsed = time.perf_counter() - t0
-        if cascade.failed:
+        if failed:
             notes.append(
-                f"QP solver {qp_solver!r} failed on level(s) {cascade.failed}; those "
+                f"QP solver {qp_solver!r} failed on level(s) {failed}; those "
                 "levels were skipped and the higher levels' solution kept"
             )
-        fallbacks = {
-            k: used for k, used in enumerate(cascade.solvers) if used not in (None, qp_solver)
-        }
-        if fallbacks:
-            notes.append(
-                f"QP solver {qp_solver!r} failed on level(s) {sorted(fallbacks)}; solved "
-                f"with the fallback solver(s) {fallbacks}"
-            )
-        if not cascade.minimum_norm:
+        for used in solvers:  # a plain loop: the dict only when a fallback solved a level
+            if used is not None and used != qp_solver:
+                fallbacks = {
+                    k: used for k, used in enumerate(solvers) if used not in (None, qp_solver)
+                }
+                notes.append(
+                    f"QP solver {qp_solver!r} failed on level(s) {sorted(fallbacks)}; solved "
+                    f"with the fallback solver(s) {fallbacks}"
+                )
+                break
+        if not minimum_norm:
             notes.append(
                 f"QP solver {qp_solver!r} failed on the final minimum-norm step: x is a "
                 "lexicographic optimum but not necessarily the smallest one"
@@ -162,25 +172,10 @@ def solve(
         for note in notes:
             logger.warning("hqp.solve: %s", note)
         results = functools.partial(
-            _results,
-            levels,
-            cascade.x,
-            tolerance,
-            unmet="best_effort",
-            methods=cascade.methods,
-            solvers=cascade.solvers,
-            times=cascade.times,
-            failed=set(cascade.failed),
+            _results, levels, x, tolerance, "best_effort", methods, solvers, times, None, failed
         )
         return Solution(
-            cascade.x,
-            results,
-            backend,
-            qp_solver,
-            elapsed,
-            tolerance,
-            tuple(notes),
-            tuple(cascade.partial),
+            x, results, backend, qp_solver, elapsed, tolerance, tuple(notes), tuple(partial)
         )
 
     method = _projector_method(backend, levels, damping, priority_weights, alpha, phi)
@@ -191,13 +186,7 @@ def solve(
     if any(lv.n_ineq for lv in levels):
         notes.append(INEQUALITY_NOTE)
     results = functools.partial(
-        _results,
-        levels,
-        x,
-        tolerance,
-        unmet="unsatisfied",
-        methods=["projector"] * len(levels),
-        active=active,
+        _results, levels, x, tolerance, "unsatisfied", ["projector"] * len(levels), active=active
     )
     return Solution(x, results, backend, None, elapsed, tolerance, tuple(notes))
 
@@ -290,7 +279,7 @@ def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:
         if type(damping) is float and 0.0 <= damping < math.inf:
             return damping
         return non_negative(damping, "damping")
-    values = tuple(damping)
+    values = damping if type(damping) is tuple else tuple(damping)
     if len(values) != k:
         raise InvalidOptionError(f"damping has {len(values)} entries for {k} levels")
     # Floats in range (a controller's) are what non_negative would return.
@@ -303,6 +292,14 @@ def _level_dampings(damping: Any, k: int) -> float | tuple[float, ...]:
 
 
 def _check_levels(levels: Any) -> tuple[Level, ...]:
+    # What a controller passes: a list or tuple of Level objects of one width.
+    if (type(levels) is list or type(levels) is tuple) and levels:
+        n = levels[0].n if type(levels[0]) is Level else None
+        for lv in levels:
+            if type(lv) is not Level or lv.n != n:
+                break
+        else:
+            return tuple(levels)
     if isinstance(levels, Level):
         raise InvalidHierarchyError("levels must be a sequence of Level, got a single Level")
     try:
@@ -373,13 +370,12 @@ def _results(
     levels: tuple[Level, ...],
     x: np.ndarray,
     tolerance: float,
-    *,
     unmet: LevelStatus,
     methods: list[str],
     solvers: list[str | None] | None = None,
     times: list[float] | None = None,
     active: list[int] | None = None,
-    failed: set[int] = frozenset(),
+    failed: Collection[int] = (),
 ) -> tuple[LevelResult, ...]:
     out = []
     for i, lv in enumerate(levels):

@@ -147,13 +147,19 @@ def _solve_checked(
     damping: float | Sequence[float],
     phi_dot: np.ndarray | None,
     fallback_solver: str,
-) -> CascadeResult:
+) -> tuple[np.ndarray, list[str], list[str | None], list[float], list[int], bool, np.ndarray]:
     """:func:`solve_cascade_compiled` of arguments :func:`hqp.solve` has checked already.
 
     ``levels`` are ``Level`` objects of one width, ``damping`` is a float or
     a tuple of floats (one per level), each finite and ≥ 0, ``phi_dot`` is
     ``None`` or a finite float vector of that width, and ``fallback_solver``
     is installed; nothing is checked again.
+
+    Returns:
+        ``(x, methods, solvers, times, failed, minimum_norm, partial)``, the
+        fields of a :class:`CascadeResult` but for ``partial``, one array
+        (levels, n) whose rows are the partial solutions (no dataclass and
+        no list of rows: :func:`hqp.solve` makes its own tuple of them).
     """
     arrays = []
     shape = []
@@ -163,10 +169,24 @@ def _solve_checked(
         shape.append(
             (level.n, None if A is None else A.shape[0], None if C is None else C.shape[0])
         )
-    lams = damping if type(damping) is float else list(damping)
-    return _solve(
-        arrays, tuple(shape), shape[0][0], lams, phi_dot, _fallback(fallback_solver), True
+    n = shape[0][0]
+    x = np.empty(n)
+    partial = np.empty((len(arrays), n))
+    _, methods, solvers, times, failed, minimum_norm, _, _ = _kernel(tuple(shape)).solve(
+        arrays,
+        damping if type(damping) is float else list(damping),
+        True,
+        _fallback(fallback_solver),
+        -1,
+        _DAMPING_SCALE,
+        _STEP_TRUST,
+        _STEP_RATIO,
+        _SPANNED_RATIO,
+        phi_dot,
+        x,
+        partial,
     )
+    return x, methods, solvers, times, failed, minimum_norm, partial
 
 
 def _solve(
