@@ -18,6 +18,8 @@ __all__ = ["FrameMode", "FrameTask", "RelativeFrameTask", "as_se3"]
 FrameMode = Literal["position", "orientation", "pose"]
 _MODES = ("position", "orientation", "pose")
 _SIZE = {"position": 3, "orientation": 3, "pose": 6}
+#: The bytes of a mask that selects every axis of the mode.
+_ALL_AXES = {mode: b"\x01" * size for mode, size in _SIZE.items()}
 #: A target rotation may deviate from orthonormal by this much (max |RᵀR − I|).
 ROTATION_TOLERANCE = 1e-6
 
@@ -159,13 +161,17 @@ class FrameTask(Task):
 
     def _full(self, state: RobotState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Error and Jacobian of every axis of the mode (one frame lookup)."""
-        T = state.placement(self.frame)
+        fid = state.robot.frame_id(self.frame)
+        data = state.data
+        # The frame's pose read in place: state.placement would copy it, and
+        # state.jacobian look the frame up again and copy the Jacobian.
+        T = data.oMf[fid]
         if self.mode == "position":
             return (
                 self.target.translation - T.translation,
-                state.jacobian(self.frame, pin.LOCAL_WORLD_ALIGNED)[:3],
+                pin.getFrameJacobian(state.model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3],
             )
-        J_local = state.jacobian(self.frame, pin.LOCAL)
+        J_local = pin.getFrameJacobian(state.model, data, fid, pin.LOCAL)
         if self.mode == "orientation":
             R_err = self.target.rotation.T @ T.rotation
             return -pin.log3(R_err), pin.Jlog3(R_err) @ J_local[3:]
@@ -177,9 +183,12 @@ class FrameTask(Task):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Error and Jacobian of the selected axes (see the class docstring)."""
         e, J = self._full(state)
-        if self.mask.all():  # every axis: no copies
+        mask = self.mask
+        # Every axis: no copies. Bytes all 1 mean every entry set, whatever
+        # the dtype (ndarray.all() costs ~1 us more); otherwise all() decides.
+        if (type(mask) is np.ndarray and mask.tobytes() == _ALL_AXES.get(self.mode)) or mask.all():
             return np.asarray(e), J
-        return np.asarray(e)[self.mask], J[self.mask]
+        return np.asarray(e)[mask], J[mask]
 
     def error(self, state: RobotState) -> NDArray[np.float64]:
         """Error of the selected axes (see the class docstring)."""
