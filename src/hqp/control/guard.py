@@ -76,7 +76,7 @@ class PriorityGuard:
         self._beta: list[float] = []
         self._mu: list[float] = []
         self._steps: NDArray[np.float64] | None = None  # (levels, n): last tick's Δ_k
-        self._steps_sq: NDArray[np.float64] | None = None  # (levels,): their ||Δ_k||²
+        self._steps_sq: list[float] | None = None  # (levels,): their ||Δ_k||²
         self._predicted: dict[str, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
         self._order: Levels | None = None
 
@@ -159,20 +159,22 @@ class PriorityGuard:
         """Levenberg–Marquardt's rule on each level's step (see the module docstring)."""
         last, last_sq = self._steps, self._steps_sq
         # ||Δ_k||² kept for the next tick, which compares its steps with these.
-        sq = (steps * steps).sum(axis=1)
+        sq = (steps * steps).sum(axis=1).tolist()
         self._steps, self._steps_sq = steps, sq
         if len(self._mu) < len(steps):
             self._mu += [1.0] * (len(steps) - len(self._mu))
         if last is None or last.shape != steps.shape:
             return
-        dots = (steps * last).sum(axis=1)
-        norms = np.sqrt(sq * last_sq)
-        reversed_ = ((norms > 0.0) & (dots < -0.5 * norms)).tolist()
-        for k, flipped in enumerate(reversed_):
-            if flipped:
-                self._mu[k] = min(self.max_damping_factor, 2.0 * self._mu[k])
+        dots = (steps * last).sum(axis=1).tolist()
+        mu = self._mu
+        # A few levels: the test in Python floats costs less than six ufuncs
+        # (the same IEEE products, square roots and comparisons).
+        for k, (dot, s, s_last) in enumerate(zip(dots, sq, last_sq, strict=True)):
+            norm = math.sqrt(s * s_last)
+            if norm > 0.0 and dot < -0.5 * norm:  # the step reversed
+                mu[k] = min(self.max_damping_factor, 2.0 * mu[k])
             else:
-                self._mu[k] = max(1.0, self._mu[k] / 1.25)
+                mu[k] = max(1.0, mu[k] / 1.25)
 
     def record(
         self,
