@@ -139,16 +139,17 @@ class Level:
         Raises:
             InvalidLevelError: A non-finite entry (naming the level and the array).
         """
-        # A NaN or inf entry makes an array's sum NaN or inf (a NaN bound makes
-        # it NaN): the element-wise check, and the label, only then (or when a
-        # finite sum overflows).
-        add = np.add.reduce
+        # A NaN or inf entry makes an array's sum of squares NaN or inf (a NaN
+        # bound makes it NaN, an infinite one only inf): the element-wise
+        # check, and the label, only then (or when a square overflows). The
+        # sum of squares is one BLAS dot (np.vdot), cheaper than np.add.reduce.
+        sq = np.vdot
         if (
-            (A is not None and not math.isfinite(add(A, None)))
-            or (b is not None and not math.isfinite(add(b, None)))
-            or (C is not None and not math.isfinite(add(C, None)))
-            or (lower is not None and math.isnan(add(lower, None)))
-            or (upper is not None and math.isnan(add(upper, None)))
+            (A is not None and not math.isfinite(sq(A, A)))
+            or (b is not None and not math.isfinite(sq(b, b)))
+            or (C is not None and not math.isfinite(sq(C, C)))
+            or (lower is not None and math.isnan(sq(lower, lower)))
+            or (upper is not None and math.isnan(sq(upper, upper)))
         ):
             _check_rows(name, A, b, C, lower, upper)
         self = object.__new__(cls)
