@@ -137,15 +137,20 @@ class JointLimit(Limit):
         if self.acceleration is not None:
             # A joint must still be able to stop before its limit braking at a_max:
             # v dt + v²/(2 a) ≤ q_max − q  ⇔  v ≤ a (√(dt² + 2 (q_max − q)/a) − dt).
-            a = self.acceleration[self._bounded]
             room_hi = np.maximum(self._hi - q, 0.0)
             room_lo = np.maximum(q - self._lo, 0.0)
-            hi_pos[self._bounded] = np.minimum(
-                hi_pos[self._bounded], a * (np.sqrt(dt * dt + 2.0 * room_hi / a) - dt)
-            )
-            lo_pos[self._bounded] = np.maximum(
-                lo_pos[self._bounded], -a * (np.sqrt(dt * dt + 2.0 * room_lo / a) - dt)
-            )
+            if self._all_bounded:  # every row: no masked reads and writes
+                a = self.acceleration
+                hi_pos = np.minimum(hi_pos, a * (np.sqrt(dt * dt + 2.0 * room_hi / a) - dt))
+                lo_pos = np.maximum(lo_pos, -a * (np.sqrt(dt * dt + 2.0 * room_lo / a) - dt))
+            else:
+                a = self.acceleration[self._bounded]
+                hi_pos[self._bounded] = np.minimum(
+                    hi_pos[self._bounded], a * (np.sqrt(dt * dt + 2.0 * room_hi / a) - dt)
+                )
+                lo_pos[self._bounded] = np.maximum(
+                    lo_pos[self._bounded], -a * (np.sqrt(dt * dt + 2.0 * room_lo / a) - dt)
+                )
         others_lo, others_hi = self._neg_vmax, self._vmax
         if self.acceleration is not None:
             v = (
