@@ -9,6 +9,9 @@ Timed calls (median and 95th percentile wall time, microseconds):
 - ``state.distances(spheres)`` to 3 and 5 spheres for the Panda (13 capsules),
   with no cut-off (every pair, 39 / 65 results) and with a 0.1 m cut-off (the
   bounding-sphere pre-filter skips far pairs).
+- ``state.distance_arrays(spheres, max_distance=0.2)`` (what the collision limits
+  read: arrays and rows, no pair objects) with the compiled distance kernel and
+  with its numpy reference.
 - ``state.self_distances(max_distance=0.1)`` for the dual Panda and the humanoid.
 - For reference: the same 3-sphere query against the Panda's URDF collision
   *meshes* (``from_urdf(..., fit_capsules=False)``), which the capsules replace.
@@ -26,6 +29,7 @@ import pinocchio as pin
 from _timing import measure, summary
 
 from hqp import robots
+from hqp.robots import distances
 
 
 def spheres_around(robot: robots.Robot, count: int, seed: int) -> list[robots.Sphere]:
@@ -91,6 +95,18 @@ def main() -> None:
             lambda s=spheres, nq=next_q: panda.state(nq()).distances(s, max_distance=0.1),
             f"state + query, {near:.1f} pairs kept on average",
         )
+
+    # The collision limits' query: arrays, no pair objects; compiled kernel and reference.
+    spheres = spheres_around(panda, 3, seed=3)
+    for kernel in ("compiled", "python"):
+        previous = distances.set_distance_kernel(kernel)
+        next_q = cycling(panda_qs)
+        add(
+            f"panda      distance_arrays(3 spheres, 0.2 m) [{kernel}]",
+            lambda s=spheres, nq=next_q: panda.state(nq()).distance_arrays(s, max_distance=0.2),
+            "state + query, the rows J_d included",
+        )
+        distances.set_distance_kernel(previous)
 
     next_q = cycling(dual_qs)
     kept = np.mean([len(dual.state(q).self_distances(max_distance=0.1)) for q in dual_qs])

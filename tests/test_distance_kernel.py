@@ -227,3 +227,62 @@ def test_a_pair_coal_fails_at_every_tolerance_gets_its_bounding_spheres_lower_bo
     assert arrays.distance[row] == pytest.approx(gap - radius, abs=1e-12)
     np.testing.assert_allclose(arrays.normal[row], (centre - ELLIPSOID_AT) / gap, atol=1e-12)
     assert np.all(np.isfinite(arrays.jacobian))
+
+
+def _same_pairs(a: list[robots.DistancePair], b: list[robots.DistancePair]) -> None:
+    assert [(p.body, p.other) for p in a] == [(p.body, p.other) for p in b]
+    for x, y in zip(a, b, strict=True):
+        assert x.distance == pytest.approx(y.distance, abs=1e-12)
+        for field in ("point", "other_point", "normal", "jacobian"):
+            np.testing.assert_allclose(getattr(y, field), getattr(x, field), rtol=0, atol=1e-12)
+            assert not getattr(y, field).flags.writeable
+
+
+@pytest.mark.parametrize("name", ["dual_panda", "humanoid", "g1", "go1", "solo12"])
+def test_the_kernel_gives_the_references_self_pairs(kernel, name):
+    r = robot(name)
+    rng = np.random.default_rng(5)
+    kept = 0
+    for _ in range(10):
+        q = r.random_configuration(rng)
+        for max_distance in (0.05, 0.2, np.inf):
+            a, b = both(kernel, lambda: r.state(q).self_distances(max_distance=max_distance))  # noqa: B023
+            _same_pairs(a, b)
+            kept += len(b)
+    assert kept > 0 or not r.self_collision_pairs
+
+
+def test_self_pairs_whose_capsule_axes_cross_get_the_same_fallback_normal(kernel):
+    arm = robots.load("planar", n=3)
+    q = np.array([0.0, 2 * np.pi / 3, 5 * np.pi / 6])  # link 3 crosses link 1
+    a, b = both(kernel, lambda: arm.state(q).self_distances())
+    _same_pairs(a, b)
+    np.testing.assert_allclose(b[0].normal, [0.0, -1.0, 0.0], atol=1e-12)
+
+
+def test_the_dual_arm_clap_runs_the_same_under_both_kernels(kernel):
+    # Two Panda arms driven into each other under a self-collision limit, 200 ticks.
+    r = robot("dual_panda")
+    state = r.state(r.q0)
+    frames = r.hand_frames if r.hand_frames else (r.ee_frame,)
+    targets = [state.position(f) for f in frames]
+    middle = np.mean(targets, axis=0)
+    runs = []
+    for choice in ("python", "compiled"):
+        kernel(choice)
+        hands = [
+            T.FrameTask(f, middle, mode="position", gain=2.0, name=f"hand {i}")
+            for i, f in enumerate(frames)
+        ]
+        stack = T.Stack([T.JointLimit(r), T.SelfCollisionLimit(), hands, T.PostureTask(r, r.q0)])
+        ctrl = control.Controller(r, stack, dt=0.01)
+        q, qs, close = r.q0.copy(), [], 0
+        for _ in range(200):
+            step = ctrl.step(q)
+            q = step.q
+            qs.append(q)
+            close += step.min_distance < 0.12
+        runs.append((np.array(qs), close))
+    (q_py, close_py), (q_c, close_c) = runs
+    assert close_py == close_c and close_c > 50
+    np.testing.assert_allclose(q_c, q_py, rtol=0, atol=1e-9)

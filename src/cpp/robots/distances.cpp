@@ -223,6 +223,100 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
   return nb::make_tuple(ints, floats);
 }
 
+// The self-collision pairs `candidates` (indices into the collision model's
+// pairs) of the robot's own geometry data, its placements already updated:
+// distances, witnesses and rows J_d = n^T (J_a(p) - J_b(q)) of those within
+// max_distance. The numpy reference is RobotState.self_distances's loop.
+nb::tuple self_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_model_obj,
+                     nb::handle geom_data_obj, IndexArray candidates, double max_distance,
+                     Points centres, Radii radii) {
+  const auto& model = unwrap<pinocchio::Model>(model_obj, "Model");
+  const auto& data = unwrap<pinocchio::Data>(data_obj, "Data");
+  const auto& geom_model = unwrap<pinocchio::GeometryModel>(geom_model_obj, "GeometryModel");
+  auto& geom_data = unwrap<pinocchio::GeometryData>(geom_data_obj, "GeometryData");
+  const std::size_t n_objects = geom_model.geometryObjects.size();
+  if (centres.shape(0) != n_objects || radii.shape(0) != n_objects) {
+    throw nb::value_error("self_pairs: shapes do not match the collision model");
+  }
+  auto centre = [&](std::size_t g) {
+    return Eigen::Vector3d(centres(g, 0), centres(g, 1), centres(g, 2));
+  };
+  const std::size_t count = candidates.shape(0);
+  // Every candidate from coal's default guess (see obstacle_pairs).
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::int64_t k = candidates(i);
+    if (k < 0 || std::size_t(k) >= geom_model.collisionPairs.size()) {
+      throw nb::index_error("self_pairs: bad pair");
+    }
+    reset_guess(geom_data.distanceRequests[k]);
+  }
+  struct Found {
+    std::size_t k;
+    double d;
+    Eigen::Vector3d p, q, n;
+  };
+  std::vector<Found> found;
+  found.reserve(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::size_t k = std::size_t(candidates(i));
+    const auto& pair = geom_model.collisionPairs[k];
+    const coal::DistanceResult* result =
+        &pinocchio::computeDistance(geom_model, geom_data, pinocchio::PairIndex(k));
+    if (failed(*result)) {
+      if (recompute_failed(geom_model, geom_data, k)) {
+        result = &geom_data.distanceResults[k];
+      } else {
+        const Bounding b =
+            bounding_pair(centre(pair.first), radii(pair.first), centre(pair.second),
+                          radii(pair.second));
+        if (b.d <= max_distance) found.push_back({k, b.d, b.p, b.q, b.n});
+        continue;
+      }
+    }
+    if (result->min_distance > max_distance) continue;
+    found.push_back({k, result->min_distance, result->nearest_points[0],
+                     result->nearest_points[1], -result->normal});
+  }
+  const Eigen::Index K = Eigen::Index(found.size());
+  const Eigen::Index nv = model.nv;
+  // As obstacle_pairs: floats d | P | Q | N | J, ints a | b.
+  Eigen::VectorXd floats(K * (10 + nv));
+  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> ints(2 * K);
+  Eigen::Map<Eigen::VectorXd> d(floats.data(), K);
+  Eigen::Map<RowMatrix3> P(floats.data() + K, K, 3), Q(floats.data() + 4 * K, K, 3),
+      N(floats.data() + 7 * K, K, 3);
+  Eigen::Map<RowMatrix> J(floats.data() + 10 * K, K, nv);
+  pinocchio::Data::Matrix6x J_a(6, nv), J_b(6, nv);
+  for (Eigen::Index r = 0; r < K; ++r) {
+    const Found& f = found[std::size_t(r)];
+    const auto& pair = geom_model.collisionPairs[f.k];
+    const std::size_t a = pair.first, b = pair.second;
+    ints[r] = std::int64_t(a);
+    ints[K + r] = std::int64_t(b);
+    d[r] = f.d;
+    P.row(r) = f.p.transpose();
+    Q.row(r) = f.q.transpose();
+    Eigen::Vector3d n = f.n;
+    if (std::sqrt(n.squaredNorm()) < kMinNormal) {
+      // Capsules whose axes cross: b's centre to a's.
+      n = centre(a) - centre(b);
+      if (std::sqrt(n.squaredNorm()) < kMinNormal) n = Eigen::Vector3d::UnitZ();
+    }
+    n /= std::sqrt(n.squaredNorm());
+    N.row(r) = n.transpose();
+    J_a.setZero();
+    J_b.setZero();
+    pinocchio::getJointJacobian(model, data, geom_model.geometryObjects[a].parentJoint,
+                                pinocchio::WORLD, J_a);
+    pinocchio::getJointJacobian(model, data, geom_model.geometryObjects[b].parentJoint,
+                                pinocchio::WORLD, J_b);
+    const Eigen::Vector3d pxn = f.p.cross(n), qxn = f.q.cross(n);
+    J.row(r) = (n.transpose() * J_a.topRows<3>() + pxn.transpose() * J_a.bottomRows<3>()) -
+               (n.transpose() * J_b.topRows<3>() + qxn.transpose() * J_b.bottomRows<3>());
+  }
+  return nb::make_tuple(ints, floats);
+}
+
 }  // namespace
 
 NB_MODULE(_distances, m) {
@@ -237,4 +331,9 @@ NB_MODULE(_distances, m) {
         "(ints, floats): body | obstacle, and d | P | Q | N | J, of the K pairs within "
         "max_distance, each block contiguous; see "
         "hqp.robots.state.RobotState._distance_arrays.");
+  m.def("self_pairs", &self_pairs, nb::arg("model"), nb::arg("data"), nb::arg("geom_model"),
+        nb::arg("geom_data"), nb::arg("candidates"), nb::arg("max_distance"),
+        nb::arg("centres"), nb::arg("radii"),
+        "(ints, floats): a | b, and d | P | Q | N | J, of the candidate self pairs within "
+        "max_distance, in candidate order; see hqp.robots.state.RobotState.self_distances.");
 }

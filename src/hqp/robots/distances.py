@@ -54,6 +54,7 @@ __all__ = [
     "configure_geometry_data",
     "distance_kernel_status",
     "distance_request",
+    "self_pair_rows",
     "set_distance_kernel",
     "stack_witnesses",
     "witnesses",
@@ -183,6 +184,53 @@ def distance_kernel_status() -> str:
 
 def _compiled_kernel() -> object | None:
     return None if _kernel_choice == "python" else _KERNEL
+
+
+def _views(ints: np.ndarray, floats: np.ndarray, nv: int) -> tuple[np.ndarray, ...]:
+    """Read-only ``(first, second, d, P, Q, N, J)`` views of a kernel's two flat buffers.
+
+    The kernel packs each quantity as a contiguous block (views cost a fraction
+    of an exported array each); read-only before slicing, so the views are too.
+    """
+    K = ints.size // 2
+    ints.setflags(write=False)
+    floats.setflags(write=False)
+    return (
+        ints[:K],
+        ints[K:],
+        floats[:K],
+        floats[K : 4 * K].reshape(K, 3),
+        floats[4 * K : 7 * K].reshape(K, 3),
+        floats[7 * K : 10 * K].reshape(K, 3),
+        floats[10 * K :].reshape(K, nv),
+    )
+
+
+def self_pair_rows(
+    model: pin.Model,
+    data: pin.Data,
+    collision_model: pin.GeometryModel,
+    geometry_data: pin.GeometryData,
+    candidates: np.ndarray,
+    max_distance: float,
+    centres: np.ndarray,
+    radii: np.ndarray,
+) -> tuple[np.ndarray, ...] | None:
+    """The self pairs ``candidates`` through the compiled kernel, or ``None`` when not in use.
+
+    ``geometry_data``'s placements and ``data``'s joint Jacobians must be up to
+    date. Returns ``(a, b, d, P, Q, N, J)`` of the pairs within
+    ``max_distance``, in candidate order: the bodies of each pair, signed
+    distances, witness points on ``a`` and on ``b``, unit normals from ``b``
+    to ``a`` and the rows ``J_d = nᵀ (J_a(p) − J_b(q))`` (K, nv); world frame.
+    """
+    kernel = _compiled_kernel()
+    if kernel is None:
+        return None
+    ints, floats = kernel.self_pairs(  # type: ignore[attr-defined]
+        model, data, collision_model, geometry_data, candidates, max_distance, centres, radii
+    )
+    return _views(ints, floats, model.nv)
 
 
 class DistancePair(NamedTuple):
@@ -532,20 +580,7 @@ class ObstacleWorld:
             body_radii,
             self._radii,
         )
-        # The kernel packs each quantity as a contiguous block of two buffers:
-        # read-only views of them (read-only before slicing: views inherit it).
-        K = ints.size // 2
-        ints.setflags(write=False)
-        floats.setflags(write=False)
-        return (
-            ints[:K],
-            ints[K:],
-            floats[:K],
-            floats[K : 4 * K].reshape(K, 3),
-            floats[4 * K : 7 * K].reshape(K, 3),
-            floats[7 * K : 10 * K].reshape(K, 3),
-            floats[10 * K :].reshape(K, model.nv),
-        )
+        return _views(ints, floats, model.nv)
 
     @property
     def results(self) -> list[coal.DistanceResult]:

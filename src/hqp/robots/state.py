@@ -49,6 +49,7 @@ from .distances import (
     check_max_distance,
     failed_query,
     recompute_failed,
+    self_pair_rows,
     stack_witnesses,
     witnesses,
 )
@@ -742,6 +743,54 @@ class RobotState:
             )
             candidates = np.flatnonzero(gaps <= md).tolist()
         gm, gd = self._robot.collision_model, self._geometry()
+        compiled = self_pair_rows(
+            self._robot.model,
+            self._ws.data,
+            gm,
+            gd,
+            np.asarray(list(candidates), dtype=np.intp),
+            md,
+            c,
+            index.radii,
+        )
+        if compiled is None:
+            found = self._self_distances_python(gm, gd, candidates, md, c)
+            if found is None:
+                return out
+            a_idx, b_idx, found_d, P, Q, N, rows = found
+        else:
+            a_idx, b_idx, found_d, P, Q, N, rows = compiled  # read-only views
+        a_list, b_list = a_idx.tolist(), b_idx.tolist()
+        d_list = found_d.tolist()
+        for i in np.argsort(found_d, kind="stable").tolist():
+            a, b = a_list[i], b_list[i]
+            out.append(
+                DistancePair(
+                    index.names[a],
+                    index.names[b],
+                    d_list[i],
+                    P[i],
+                    Q[i],
+                    N[i],
+                    rows[i],
+                    index.frames[a],
+                    index.frames[b],
+                    ZERO_VELOCITY,
+                )
+            )
+        return out
+
+    def _self_distances_python(
+        self,
+        gm: pin.GeometryModel,
+        gd: pin.GeometryData,
+        candidates: Iterable[int],
+        md: float,
+        c: np.ndarray,
+    ) -> tuple[np.ndarray, ...] | None:
+        """The numpy reference of the compiled self pairs (:func:`~.distances.self_pair_rows`)."""
+        index = self._robot.bodies
+        pairs = index.pairs
         requests = self._ws.self_requests
         candidates = list(candidates)
         for k in candidates:  # from coal's default guess, not the last query's (see ObstacleWorld)
@@ -774,30 +823,13 @@ class RobotState:
                 np.array(result.normal),
             )
         if not found_d:
-            return out
+            return None
         a_idx = pairs[found_k, 0]
         b_idx = pairs[found_k, 1]
         P, Q, N = stack_witnesses(triples, list(c[a_idx] - c[b_idx]))
         rows = self._rows(index.joints[a_idx], P, N) - self._rows(index.joints[b_idx], Q, N)
         rows.setflags(write=False)
-        a_list, b_list = a_idx.tolist(), b_idx.tolist()
-        for i in np.argsort(found_d, kind="stable").tolist():
-            a, b = a_list[i], b_list[i]
-            out.append(
-                DistancePair(
-                    index.names[a],
-                    index.names[b],
-                    found_d[i],
-                    P[i],
-                    Q[i],
-                    N[i],
-                    rows[i],
-                    index.frames[a],
-                    index.frames[b],
-                    ZERO_VELOCITY,
-                )
-            )
-        return out
+        return a_idx, b_idx, np.array(found_d), P, Q, N, rows
 
     # ------------------------------------------------------------------ contacts
     def contact_positions(self) -> np.ndarray:
