@@ -111,13 +111,16 @@ def test_the_kernel_gives_the_references_pairs_on_every_robot_and_obstacle_shape
     assert checked > 50  # the draws put obstacles near the bodies, not all far away
 
 
-def test_the_kernel_prefilters_many_obstacles_as_the_reference_does(kernel):
-    # Past PREFILTER_PAIRS the bounding spheres drop far pairs before coal is called.
+def test_with_many_obstacles_the_kernel_keeps_the_pairs_the_references_prefilter_keeps(kernel):
+    # Past PREFILTER_PAIRS the reference drops far pairs by their bounding spheres
+    # before coal is called; the kernel computes them all (up to its own, higher
+    # threshold) and keeps those within max_distance: the same pairs.
     r = robot("panda")
     rng = np.random.default_rng(3)
     q = r.random_configuration(rng)
     obstacles = [robots.Sphere(0.04, position=rng.uniform(-0.6, 0.6, 3)) for _ in range(20)]
-    assert len(r.geometry_names) * len(obstacles) > robots.RobotState.PREFILTER_PAIRS
+    pairs = len(r.geometry_names) * len(obstacles)
+    assert robots.RobotState.PREFILTER_PAIRS < pairs < robots.RobotState.PREFILTER_PAIRS_COMPILED
     a, b = both(kernel, lambda: r.state(q).distance_arrays(obstacles, max_distance=0.3))
     assert a is not None and len(a.distance) > 3
     assert_same(a, b)

@@ -52,6 +52,7 @@ __all__ = [
     "PairArrays",
     "check_max_distance",
     "configure_geometry_data",
+    "distance_kernel_in_use",
     "distance_kernel_status",
     "distance_request",
     "self_pair_rows",
@@ -184,6 +185,11 @@ def distance_kernel_status() -> str:
 
 def _compiled_kernel() -> object | None:
     return None if _kernel_choice == "python" else _KERNEL
+
+
+def distance_kernel_in_use() -> object | None:
+    """The compiled kernel module when it runs the queries, ``None`` when the reference does."""
+    return _compiled_kernel()
 
 
 def _views(ints: np.ndarray, floats: np.ndarray, nv: int) -> tuple[np.ndarray, ...]:

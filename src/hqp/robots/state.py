@@ -47,6 +47,7 @@ from .distances import (
     PairArrays,
     bounding_pair,
     check_max_distance,
+    distance_kernel_in_use,
     failed_query,
     recompute_failed,
     self_pair_rows,
@@ -569,10 +570,17 @@ class RobotState:
         m = len(obstacles)
         world = self._world(ws, obstacles if isinstance(obstacles, tuple) else tuple(obstacles))
         # Candidate pairs, index body * m + obstacle. Computing every pair in C++
-        # costs less than sorting them out in Python, up to PREFILTER_PAIRS; past
-        # that, bounding spheres (centre gap minus radii, a lower bound of the
-        # distance) drop the far ones first.
-        if len(idx) * m > self.PREFILTER_PAIRS and not (math.isinf(md) and md > 0):
+        # costs less than sorting them out in Python, up to PREFILTER_PAIRS (the
+        # compiled kernel: PREFILTER_PAIRS_COMPILED, ~0.1 µs a pair against ~60 µs
+        # for the filter); past that, bounding spheres (centre gap minus radii, a
+        # lower bound of the distance) drop the far ones first. Either way the
+        # pairs kept are those within md.
+        prefilter = (
+            self.PREFILTER_PAIRS
+            if distance_kernel_in_use() is None
+            else self.PREFILTER_PAIRS_COMPILED
+        )
+        if len(idx) * m > prefilter and not (math.isinf(md) and md > 0):
             centres = self._geometry_centres()[idx]
             diff = centres[:, None, :] - np.array([c for _, c, _ in snapshots])[None, :, :]
             limit = (
@@ -686,6 +694,8 @@ class RobotState:
 
     #: Past this many (body, obstacle) pairs, bounding spheres prefilter them.
     PREFILTER_PAIRS = 64
+    #: The same with the compiled distance kernel (its pairs cost ~0.1 µs each).
+    PREFILTER_PAIRS_COMPILED = 2048
 
     #: Obstacle worlds a workspace keeps (one per obstacle list in use).
     MAX_WORLDS = 8
