@@ -43,7 +43,7 @@ from hqp.errors import InvalidOptionError
 from hqp.robots import Robot, RobotState, Sphere
 from hqp.tasks import Stack
 
-from . import browser
+from . import _viser_threads, browser
 from .commands import Commands, check_rate
 from .drivers import TorqueDriver, VelocityDriver
 from .ghost import Ghost
@@ -78,6 +78,10 @@ from .scene import Scene
 from .scenes import DEFAULT_SCENE, SCENES, preload, scene_from_stack
 from .verdicts import Judge, Verdict, limit_activity, task_denials
 from .view import DistanceSegments, RobotVisualizer, framing
+
+# Before any server of the demo's exists: the control loop sets viser handles from
+# its own thread (see hqp.demos._viser_threads).
+_viser_threads.install()
 
 __all__ = [
     "ADD_OBSTACLE",

@@ -121,6 +121,9 @@ def start_server(host: str, port: int) -> Any:
     """A viser server on ``host:port``, host always explicit (viser's default is 0.0.0.0)."""
     import viser
 
+    from hqp.demos import _viser_threads
+
+    _viser_threads.install()  # before the server makes its buffers
     return viser.ViserServer(host=host, port=port, verbose=False)
 
 
