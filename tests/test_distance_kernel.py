@@ -289,3 +289,14 @@ def test_the_dual_arm_clap_runs_the_same_under_both_kernels(kernel):
     (q_py, close_py), (q_c, close_c) = runs
     assert close_py == close_c and close_c > 50
     np.testing.assert_allclose(q_c, q_py, rtol=0, atol=1e-9)
+
+
+def test_a_kernel_built_against_another_pinocchio_is_not_used(monkeypatch):
+    # It reads boost.python objects of the pin it was built against: with another
+    # pin imported, the numpy reference runs and the reason is given.
+    import pinocchio
+
+    monkeypatch.setattr(pinocchio, "__version__", "0.0.1")
+    kernel, why = distances._load_kernel()
+    assert kernel is None
+    assert "built against Pinocchio" in why and "Pinocchio 0.0.1 is imported" in why
