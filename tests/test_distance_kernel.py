@@ -300,3 +300,21 @@ def test_a_kernel_built_against_another_pinocchio_is_not_used(monkeypatch):
     kernel, why = distances._load_kernel()
     assert kernel is None
     assert "built against Pinocchio" in why and "Pinocchio 0.0.1 is imported" in why
+
+
+@pytest.mark.parametrize("name", ["dual_panda", "humanoid"])
+def test_the_self_collision_rows_are_the_rows_of_its_pairs_in_their_order(name):
+    # The limit reads the state's arrays, not a DistancePair per pair: the same
+    # rows, distances and order (by body and other name) as pairs() gives.
+    r = robot(name)
+    limit = T.SelfCollisionLimit(d_influence=0.2)
+    rng = np.random.default_rng(2)
+    compared = 0
+    for _ in range(10):
+        state = r.state(r.random_configuration(rng))
+        J, d, approach = limit._arrays(state)
+        J_pairs, d_pairs, approach_pairs = T.SelfCollisionLimit._rows(limit.pairs(state), r.nv)
+        assert np.array_equal(J, J_pairs) and np.array_equal(d, d_pairs)
+        assert np.array_equal(approach, approach_pairs)
+        compared += len(d)
+    assert compared > 10

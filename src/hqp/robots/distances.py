@@ -385,6 +385,7 @@ class CollisionBodies:
         radii: (G,) bounding-sphere radii (m).
         pairs: (P, 2) indices of the self-collision pairs, collision-model order.
         all: (G,) every body's index, ``0 … G−1``.
+        name_rank: (G,) each body's position in ``names`` sorted as strings.
     """
 
     def __init__(self, model: pin.Model, collision_model: pin.GeometryModel) -> None:
@@ -392,6 +393,8 @@ class CollisionBodies:
         frames = [f.name for f in model.frames]
         self.names: tuple[str, ...] = tuple(o.name for o in objects)
         self.all = np.arange(len(objects), dtype=np.intp)  # every body, in order
+        # Each body's place in the names sorted as strings: orders pairs by name in numpy.
+        self.name_rank = np.argsort(np.argsort(np.array(self.names, dtype=object), kind="stable"))
         self.joints = np.array([o.parentJoint for o in objects], dtype=np.intp)
         self.frames: tuple[str, ...] = tuple(frames[_parent_frame(model, o)] for o in objects)
         self.shapes: tuple[coal.ShapeBase, ...] = tuple(o.geometry for o in objects)
@@ -402,7 +405,8 @@ class CollisionBodies:
         self.pairs = np.array(
             [[cp.first, cp.second] for cp in collision_model.collisionPairs], dtype=np.intp
         ).reshape(-1, 2)
-        for a in (self.all, self.joints, self.local_centres, self.radii, self.pairs):
+        owned = (self.all, self.name_rank, self.joints, self.local_centres, self.radii, self.pairs)
+        for a in owned:
             a.setflags(write=False)
 
     def __len__(self) -> int:

@@ -737,10 +737,44 @@ class RobotState:
         md = check_max_distance(max_distance)
         self._live()
         index = self._robot.bodies
-        pairs = index.pairs
         out: list[DistancePair] = []
-        if len(pairs) == 0:
+        found = self._self_arrays(md)
+        if found is None:
             return out
+        a_idx, b_idx, found_d, P, Q, N, rows = found
+        a_list, b_list = a_idx.tolist(), b_idx.tolist()
+        d_list = found_d.tolist()
+        for i in np.argsort(found_d, kind="stable").tolist():
+            a, b = a_list[i], b_list[i]
+            out.append(
+                DistancePair(
+                    index.names[a],
+                    index.names[b],
+                    d_list[i],
+                    P[i],
+                    Q[i],
+                    N[i],
+                    rows[i],
+                    index.frames[a],
+                    index.frames[b],
+                    ZERO_VELOCITY,
+                )
+            )
+        return out
+
+    def _self_arrays(self, md: float) -> tuple[np.ndarray, ...] | None:
+        """``(a, b, d, P, Q, N, rows)`` of the self pairs within ``md``, in pair order, or ``None``.
+
+        Computed once per state and cut-off (the self-collision limit's rows
+        and report, and :meth:`self_distances`, share it).
+        """
+        return self.memo(("self arrays", md), lambda: self._compute_self_arrays(md))
+
+    def _compute_self_arrays(self, md: float) -> tuple[np.ndarray, ...] | None:
+        index = self._robot.bodies
+        pairs = index.pairs
+        if len(pairs) == 0:
+            return None
         c = self._geometry_centres()
         if math.isinf(md) and md > 0:
             candidates: Iterable[int] = range(len(pairs))
@@ -764,31 +798,10 @@ class RobotState:
             index.radii,
         )
         if compiled is None:
-            found = self._self_distances_python(gm, gd, candidates, md, c)
-            if found is None:
-                return out
-            a_idx, b_idx, found_d, P, Q, N, rows = found
-        else:
-            a_idx, b_idx, found_d, P, Q, N, rows = compiled  # read-only views
-        a_list, b_list = a_idx.tolist(), b_idx.tolist()
-        d_list = found_d.tolist()
-        for i in np.argsort(found_d, kind="stable").tolist():
-            a, b = a_list[i], b_list[i]
-            out.append(
-                DistancePair(
-                    index.names[a],
-                    index.names[b],
-                    d_list[i],
-                    P[i],
-                    Q[i],
-                    N[i],
-                    rows[i],
-                    index.frames[a],
-                    index.frames[b],
-                    ZERO_VELOCITY,
-                )
-            )
-        return out
+            return self._self_distances_python(gm, gd, candidates, md, c)
+        if compiled[2].size == 0:
+            return None
+        return compiled  # read-only views
 
     def _self_distances_python(
         self,
@@ -839,7 +852,10 @@ class RobotState:
         P, Q, N = stack_witnesses(triples, list(c[a_idx] - c[b_idx]))
         rows = self._rows(index.joints[a_idx], P, N) - self._rows(index.joints[b_idx], Q, N)
         rows.setflags(write=False)
-        return a_idx, b_idx, np.array(found_d), P, Q, N, rows
+        d = np.array(found_d)
+        for a in (a_idx, b_idx, d):
+            a.setflags(write=False)
+        return a_idx, b_idx, d, P, Q, N, rows
 
     # ------------------------------------------------------------------ contacts
     def contact_positions(self) -> np.ndarray:

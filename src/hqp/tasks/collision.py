@@ -255,3 +255,18 @@ class SelfCollisionLimit(CollisionLimit):
 
     def _query(self, state: RobotState) -> list[DistancePair]:
         return state.self_distances(max_distance=self.d_influence)
+
+    def _arrays(self, state: RobotState) -> tuple[NDArray[np.float64], ...]:
+        """``(J_d, d, 0)`` straight from the state's self-pair arrays.
+
+        The same rows in the same order as :meth:`pairs` gives them (sorted by
+        body and other name), without a :class:`~hqp.robots.DistancePair` per pair.
+        """
+        found = state._self_arrays(float(self.d_influence))
+        if found is None:
+            nv = state.model.nv
+            return np.zeros((0, nv)), np.zeros(0), np.zeros(0)
+        a, b, d, rows = found[0], found[1], found[2], found[6]
+        rank = state.robot.bodies.name_rank
+        order = np.lexsort((rank[b], rank[a]))
+        return rows[order], d[order], np.zeros(d.size)
