@@ -170,22 +170,32 @@ def test_a_closed_loop_with_moving_obstacles_runs_the_same_under_both_kernels(ke
         limit = T.ObstacleLimit(balls, d_safe=0.03, d_influence=0.25)
         ee = T.FrameTask(frame, home, gain=2.0, name="ee")
         stack = T.Stack([T.JointLimit(r), limit, ee, T.PostureTask(r, r.q0, gain=0.5)])
-        ctrl = control.Controller(r, stack, dt=0.01)
-        q, qs, active = r.q0.copy(), [], 0
-        for _ in range(300):
+
+        def sweep(balls=balls) -> None:
             for ball, sign in zip(balls, (1.0, -1.0), strict=True):
                 velocity = sign * np.array([-0.2, 0.15, 0.0])
                 ball.set_pose(
                     pin.SE3(np.eye(3), ball.position + 0.01 * velocity), velocity=velocity
                 )
-            step = ctrl.step(q)
-            q = step.q
-            qs.append(q)
-            active += step.min_distance < 0.25
-        runs.append((np.array(qs), active))
+
+        runs.append(_closed_loop(r, stack, ticks=300, near=0.25, before_tick=sweep))
     (q_py, active_py), (q_c, active_c) = runs
     assert active_py == active_c and active_c > 100
     np.testing.assert_allclose(q_c, q_py, rtol=0, atol=1e-9)
+
+
+def _closed_loop(r, stack, *, ticks, near, before_tick=None):
+    """``(q per tick, ticks with a watched distance below near)`` of a controller from q0."""
+    ctrl = control.Controller(r, stack, dt=0.01)
+    q, qs, close = r.q0.copy(), [], 0
+    for _ in range(ticks):
+        if before_tick is not None:
+            before_tick()
+        step = ctrl.step(q)
+        q = step.q
+        qs.append(q)
+        close += step.min_distance < near
+    return np.array(qs), close
 
 
 # An ellipsoid 7 cm into a UR5 forearm: coal's EPA gives up at the module's 1e-12
@@ -278,14 +288,7 @@ def test_the_dual_arm_clap_runs_the_same_under_both_kernels(kernel):
             for i, f in enumerate(frames)
         ]
         stack = T.Stack([T.JointLimit(r), T.SelfCollisionLimit(), hands, T.PostureTask(r, r.q0)])
-        ctrl = control.Controller(r, stack, dt=0.01)
-        q, qs, close = r.q0.copy(), [], 0
-        for _ in range(200):
-            step = ctrl.step(q)
-            q = step.q
-            qs.append(q)
-            close += step.min_distance < 0.12
-        runs.append((np.array(qs), close))
+        runs.append(_closed_loop(r, stack, ticks=200, near=0.12))
     (q_py, close_py), (q_c, close_c) = runs
     assert close_py == close_c and close_c > 50
     np.testing.assert_allclose(q_c, q_py, rtol=0, atol=1e-9)

@@ -109,6 +109,29 @@ Bounding bounding_pair(const Eigen::Vector3d& body_centre, double body_radius,
           other_centre + other_radius * n, n};
 }
 
+// What a query returns, the K pairs' quantities packed into two flat buffers,
+// each quantity a contiguous block (numpy views of one buffer cost a fraction
+// of one exported array each, about 1.5 µs an array here); distances._views
+// reads them back:
+//   floats: d (K) | P (K, 3) | Q (K, 3) | N (K, 3) | J (K, nv), row-major
+//   ints:   first body (K) | second body or obstacle (K)
+struct Packed {
+  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> ints;
+  Eigen::VectorXd floats;
+  Eigen::Map<Eigen::VectorXd> d;
+  Eigen::Map<RowMatrix3> P, Q, N;
+  Eigen::Map<RowMatrix> J;
+
+  Packed(Eigen::Index K, Eigen::Index nv)
+      : ints(2 * K),
+        floats(K * (10 + nv)),
+        d(floats.data(), K),
+        P(floats.data() + K, K, 3),
+        Q(floats.data() + 4 * K, K, 3),
+        N(floats.data() + 7 * K, K, 3),
+        J(floats.data() + 10 * K, K, nv) {}
+};
+
 // One query: every (body, obstacle) pair in `pairs` (index body * m + obstacle
 // into the world's collision pairs), distances from coal through Pinocchio,
 // witnesses and rows for those within max_distance.
@@ -173,16 +196,8 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
 
   const Eigen::Index K = Eigen::Index(keep.size());
   const Eigen::Index nv = model.nv;
-  // Two flat buffers, each quantity a contiguous block of them: numpy views of
-  // one buffer cost a fraction of one array each (about 1.5 µs an array here).
-  //   floats: d (K) | P (K, 3) | Q (K, 3) | N (K, 3) | J (K, nv), row-major
-  //   ints:   body (K) | obstacle (K)
-  Eigen::VectorXd floats(K * (10 + nv));
-  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> ints(2 * K);
-  Eigen::Map<Eigen::VectorXd> d(floats.data(), K);
-  Eigen::Map<RowMatrix3> P(floats.data() + K, K, 3), Q(floats.data() + 4 * K, K, 3),
-      N(floats.data() + 7 * K, K, 3);
-  Eigen::Map<RowMatrix> J(floats.data() + 10 * K, K, nv);
+  Packed out(K, nv);
+  auto& [ints, floats, d, P, Q, N, J] = out;
   auto bodies = ints.head(K);
   auto obstacles = ints.tail(K);
   pinocchio::Data::Matrix6x J_joint(6, nv);
@@ -220,7 +235,7 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
                                 pinocchio::WORLD, J_joint);
     J.row(r) = n.transpose() * J_joint.topRows<3>() + pxn.transpose() * J_joint.bottomRows<3>();
   }
-  return nb::make_tuple(ints, floats);
+  return nb::make_tuple(std::move(out.ints), std::move(out.floats));
 }
 
 // The self-collision pairs `candidates` (indices into the collision model's
@@ -279,13 +294,8 @@ nb::tuple self_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_
   }
   const Eigen::Index K = Eigen::Index(found.size());
   const Eigen::Index nv = model.nv;
-  // As obstacle_pairs: floats d | P | Q | N | J, ints a | b.
-  Eigen::VectorXd floats(K * (10 + nv));
-  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> ints(2 * K);
-  Eigen::Map<Eigen::VectorXd> d(floats.data(), K);
-  Eigen::Map<RowMatrix3> P(floats.data() + K, K, 3), Q(floats.data() + 4 * K, K, 3),
-      N(floats.data() + 7 * K, K, 3);
-  Eigen::Map<RowMatrix> J(floats.data() + 10 * K, K, nv);
+  Packed out(K, nv);  // ints: a | b
+  auto& [ints, floats, d, P, Q, N, J] = out;
   pinocchio::Data::Matrix6x J_a(6, nv), J_b(6, nv);
   for (Eigen::Index r = 0; r < K; ++r) {
     const Found& f = found[std::size_t(r)];
@@ -314,7 +324,7 @@ nb::tuple self_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_
     J.row(r) = (n.transpose() * J_a.topRows<3>() + pxn.transpose() * J_a.bottomRows<3>()) -
                (n.transpose() * J_b.topRows<3>() + qxn.transpose() * J_b.bottomRows<3>());
   }
-  return nb::make_tuple(ints, floats);
+  return nb::make_tuple(std::move(out.ints), std::move(out.floats));
 }
 
 }  // namespace

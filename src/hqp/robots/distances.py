@@ -183,13 +183,9 @@ def distance_kernel_status() -> str:
     return _KERNEL_STATUS
 
 
-def _compiled_kernel() -> object | None:
-    return None if _kernel_choice == "python" else _KERNEL
-
-
 def distance_kernel_in_use() -> object | None:
     """The compiled kernel module when it runs the queries, ``None`` when the reference does."""
-    return _compiled_kernel()
+    return None if _kernel_choice == "python" else _KERNEL
 
 
 def _views(ints: np.ndarray, floats: np.ndarray, nv: int) -> tuple[np.ndarray, ...]:
@@ -230,7 +226,7 @@ def self_pair_rows(
     distances, witness points on ``a`` and on ``b``, unit normals from ``b``
     to ``a`` and the rows ``J_d = nᵀ (J_a(p) − J_b(q))`` (K, nv); world frame.
     """
-    kernel = _compiled_kernel()
+    kernel = distance_kernel_in_use()
     if kernel is None:
         return None
     ints, floats = kernel.self_pairs(  # type: ignore[attr-defined]
@@ -573,7 +569,7 @@ class ObstacleWorld:
         degenerate ones as :func:`witnesses` gives them) and the rows
         ``J_d = nᵀ J_p`` (K, nv), all world frame.
         """
-        kernel = _compiled_kernel()
+        kernel = distance_kernel_in_use()
         if kernel is None:
             return None
         ints, floats = kernel.obstacle_pairs(  # type: ignore[attr-defined]

@@ -580,9 +580,10 @@ class RobotState:
             if distance_kernel_in_use() is None
             else self.PREFILTER_PAIRS_COMPILED
         )
+        m_centres = np.array([c for _, c, _ in snapshots])
         if len(idx) * m > prefilter and not (math.isinf(md) and md > 0):
             centres = self._geometry_centres()[idx]
-            diff = centres[:, None, :] - np.array([c for _, c, _ in snapshots])[None, :, :]
+            diff = centres[:, None, :] - m_centres[None, :, :]
             limit = (
                 index.radii[idx][:, None]
                 + np.array([ob.bounding_radius for ob in obstacles])[None, :]
@@ -596,8 +597,7 @@ class RobotState:
             pairs = (idx[:, None] * m + np.arange(m)[None, :]).ravel()
         if pairs.size == 0:
             return None
-        m_centres = np.array([c for _, c, _ in snapshots])
-        compiled = world.rows(
+        found = world.rows(
             self._robot.model,
             ws.data,
             [M for M, _, _ in snapshots],
@@ -607,16 +607,11 @@ class RobotState:
             m_centres,
             index.radii,
         )
-        if compiled is None:
+        if found is None:  # the numpy reference
             found = self._distance_arrays_python(world, snapshots, pairs, md)
-            if found is None:
-                return None
-            close, d, P, Q, N, rows = found
-            body_of, obstacle_of = close // m, close % m
-        else:
-            body_of, obstacle_of, d, P, Q, N, rows = compiled  # read-only views
-            if d.size == 0:
-                return None
+        if found is None or found[2].size == 0:
+            return None
+        body_of, obstacle_of, d, P, Q, N, rows = found
         K = d.size
         # The velocity of each obstacle's closest point: v + ω × (p − o).
         V = np.zeros((K, 3))
@@ -641,7 +636,8 @@ class RobotState:
         """The numpy reference of the compiled kernel (:meth:`ObstacleWorld.rows`).
 
         Distances through ``pinocchio.computeDistances``, coal's results read
-        back pair by pair; ``(pairs within md, d, P, Q, N, rows)`` or ``None``.
+        back pair by pair; ``(body, obstacle, d, P, Q, N, rows)`` of the pairs
+        within md, or ``None``.
         """
         ws = self._live()
         index = self._robot.bodies
@@ -669,9 +665,8 @@ class RobotState:
         if not keep.any():
             return None
         close = pairs[keep]
-        K = close.size
         kept = np.flatnonzero(keep).tolist()
-        if K < len(computed):
+        if close.size < len(computed):
             computed = [computed[i] for i in kept]
         # One array per quantity from a list (a row-by-row copy costs more).
         P = np.array([res.getNearestPoint1() for res in computed])
@@ -690,7 +685,7 @@ class RobotState:
         P, Q, N = witnesses(P, Q, N, fallback)
         rows = self._rows(index.joints[body_of], P, N)
         rows.setflags(write=False)
-        return close, d_all[keep], P, Q, N, rows
+        return body_of, obstacle_of, d_all[keep], P, Q, N, rows
 
     #: Past this many (body, obstacle) pairs, bounding spheres prefilter them.
     PREFILTER_PAIRS = 64
@@ -824,17 +819,18 @@ class RobotState:
         triples: list[np.ndarray] = []
         for k in candidates:
             result = pin.computeDistance(gm, gd, k)
-            if failed_query(result) and recompute_failed(gm, gd, k):
-                result = gd.distanceResults[k]
-            elif failed_query(result):
-                # coal failed at every tolerance: the bounding spheres' lower bound.
-                a, b = pairs[k]
-                d, p, p_other, n = bounding_pair(c[a], index.radii[a], c[b], index.radii[b])
-                if d <= md:
-                    found_d.append(d)
-                    found_k.append(k)
-                    triples += (p, p_other, -n)  # stack_witnesses flips coal's normal
-                continue
+            if failed_query(result):
+                if recompute_failed(gm, gd, k):
+                    result = gd.distanceResults[k]
+                else:
+                    # coal failed at every tolerance: the bounding spheres' lower bound.
+                    a, b = pairs[k]
+                    d, p, p_other, n = bounding_pair(c[a], index.radii[a], c[b], index.radii[b])
+                    if d <= md:
+                        found_d.append(d)
+                        found_k.append(k)
+                        triples += (p, p_other, -n)  # stack_witnesses flips coal's normal
+                    continue
             d = result.min_distance
             if d > md:
                 continue
