@@ -16,12 +16,17 @@ benchmarks/bench_demo_load.py.
   rate (ticks / seconds), the tick percentiles, and from /proc the CPU time and
   the run-queue wait (runnable, but no free core) of the loop thread and of
   viser's event-loop thread, the server process's CPU and the load average:
-  enough to tell a server that is too slow from a machine that is too busy.
+  enough to tell a server that is too slow from a machine that is too busy. It
+  also counts the cyclic garbage collector's pauses, which stop every thread.
+* :func:`standalone_heap` freezes the test process's heap while a demo runs in it
+  (see there): the demo then pays for its own garbage, as in ``hqp demo``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import itertools
 import json
 import math
@@ -31,7 +36,7 @@ import struct
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -306,6 +311,7 @@ class LoopReport:
     browser_cpu: float  # this process's Chromium children, share of one core
     load: tuple[float, float]  # 1-min load average at start and end
     cores: int = field(default_factory=lambda: os.cpu_count() or 1)
+    gc: GcPauses | None = None  # the garbage collector's pauses (every thread stops)
 
     def __str__(self) -> str:
         return (
@@ -315,7 +321,74 @@ class LoopReport:
             f"{100 * self.event_wait:.0f} % waiting; server process {100 * self.server_cpu:.0f} %;"
             f" browsers {100 * self.browser_cpu:.0f} %; load {self.load[0]:.1f} -> "
             f"{self.load[1]:.1f} on {self.cores} cores"
+            + ("" if self.gc is None else f"; {self.gc}")
         )
+
+
+class GcPauses:
+    """The cyclic garbage collector's runs from :meth:`start` to :meth:`stop`.
+
+    A collection holds the GIL, so it stops the demo's loop whichever thread ran
+    it; a full one over a test process's heap took 150-230 ms (300 000 objects,
+    after 800 tests), which a 100 Hz loop cannot make up.
+    """
+
+    def __init__(self) -> None:
+        self.pauses: list[tuple[int, float]] = []  # (generation, seconds)
+        self._began: dict[int, float] = {}
+
+    def _callback(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            self._began[threading.get_ident()] = time.perf_counter()
+            return
+        began = self._began.pop(threading.get_ident(), None)
+        if began is not None:
+            self.pauses.append((info["generation"], time.perf_counter() - began))
+
+    def start(self) -> GcPauses:
+        gc.callbacks.append(self._callback)
+        return self
+
+    def stop(self) -> GcPauses:
+        if self._callback in gc.callbacks:
+            gc.callbacks.remove(self._callback)
+        return self
+
+    @property
+    def total(self) -> float:
+        """Seconds paused in all."""
+        return sum(p for _, p in self.pauses)
+
+    @property
+    def longest(self) -> float:
+        """The longest pause (s), 0 without any."""
+        return max((p for _, p in self.pauses), default=0.0)
+
+    def __str__(self) -> str:
+        full = sum(1 for g, _ in self.pauses if g == 2)
+        return (
+            f"garbage collector {len(self.pauses)} runs ({full} full), "
+            f"{1e3 * self.total:.0f} ms in all, longest {1e3 * self.longest:.1f} ms"
+        )
+
+
+@contextlib.contextmanager
+def standalone_heap() -> Iterator[None]:
+    """Run a demo in the test process as if it had the process to itself.
+
+    Every object the earlier tests left alive is moved out of the collector's
+    reach (``gc.freeze``) until the block ends: a full collection then walks the
+    demo's own objects, as in an ``hqp demo`` process (100 000 objects, full
+    collections of 20-50 ms, two of them in 20 s, both at start-up), instead of
+    the whole suite's heap (150-230 ms each, several a minute, whichever test
+    thread triggered them).
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 class LoopWindow:
@@ -338,10 +411,12 @@ class LoopWindow:
         self._cpu0 = process_cpu(os.getpid())
         self._browsers = {pid: process_cpu(pid) for pid in browser_pids()}
         self._load0 = os.getloadavg()[0]
+        self._gc = GcPauses().start()
         return self
 
     def stop(self) -> LoopReport:
         seconds = time.perf_counter() - self._t0
+        self._gc.stop()
         snapshot = self.app.snapshot()  # every tick since start(), paused ones too
         ticks = snapshot.ticks
         loop1, event1 = thread_times(self._loop_tid), thread_times(self._event_tid)
@@ -359,6 +434,7 @@ class LoopWindow:
             server_cpu=(process_cpu(os.getpid()) - self._cpu0) / seconds,
             browser_cpu=browser / seconds,
             load=(self._load0, os.getloadavg()[0]),
+            gc=self._gc,
         )
 
 

@@ -39,6 +39,7 @@ from _demo_clients import (
     open_fds,
     raw_websocket,
     rss_mb,
+    standalone_heap,
     start_flood,
     transform_update,
     wait_until,
@@ -60,14 +61,15 @@ NAN = math.nan
 @pytest.fixture()
 def demo():
     """The panda demo on 127.0.0.1, its loop running; stopped before the server."""
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    app = build_app("panda", server, preload_scenes=False)
-    try:
-        wait_until(lambda: app.ticks >= 30, 10.0, "the loop never started ticking")
-        yield app
-    finally:
-        app.stop()
-        server.stop()
+    with standalone_heap():
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+        app = build_app("panda", server, preload_scenes=False)
+        try:
+            wait_until(lambda: app.ticks >= 30, 10.0, "the loop never started ticking")
+            yield app
+        finally:
+            app.stop()
+            server.stop()
 
 
 def port_of(app) -> int:

@@ -34,7 +34,7 @@ import os
 from pathlib import Path
 
 import pytest
-from _demo_clients import browser_tab_load, wait_until
+from _demo_clients import browser_tab_load, standalone_heap, wait_until
 
 from hqp.demos import build_app
 
@@ -65,11 +65,12 @@ def _renice_descendants(pid: int, niceness: int = 19) -> int:
 @pytest.fixture()
 def app(viser_server):
     """The panda demo, control loop running at 100 Hz; stopped before the server."""
-    demo = build_app("panda", viser_server, preload_scenes=False)
-    try:
-        yield demo
-    finally:
-        demo.stop()
+    with standalone_heap():
+        demo = build_app("panda", viser_server, preload_scenes=False)
+        try:
+            yield demo
+        finally:
+            demo.stop()
 
 
 def test_4_tabs_at_once_dragging_in_3_with_2_closed_mid_drag_keep_the_loop_above_90_hz(
