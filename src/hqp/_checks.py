@@ -143,6 +143,14 @@ def in_interval(
 
 
 def _first_bad(a: np.ndarray, *, allow_inf: bool) -> tuple[int, ...] | None:
+    """The index of the first NaN (or, without ``allow_inf``, non-finite) entry, or ``None``."""
+    # A NaN entry makes the sum of squares NaN, an infinite one inf: one BLAS
+    # dot answers for the usual, clean array; the element-wise test runs only
+    # when it is not finite (a bad entry, or squares that overflow).
+    sq = float(np.vdot(a, a))
+    clean = not math.isnan(sq) if allow_inf else math.isfinite(sq)
+    if clean:
+        return None
     bad = np.isnan(a) if allow_inf else ~np.isfinite(a)
     if not bad.any():
         return None
