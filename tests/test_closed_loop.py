@@ -528,6 +528,34 @@ def test_declared_acceleration_limits_hold_at_every_tick_through_and_after_a_swi
     assert max(jumps[150:]) > 0.5 * a_max * DT  # the switch did ask for a change
 
 
+@pytest.mark.parametrize("name", ["ur5", "xarm7", "kinova"])
+@pytest.mark.parametrize("gain", [None, 20.0, 5.0])
+def test_a_gentle_approach_gain_keeps_the_acceleration_limits_when_joints_run_into_their_limits(
+    name, gain
+):
+    # A posture target 0.5 rad past every upper limit: each bounded joint runs
+    # into it at full speed. With gain 20 (or 5) the gain's bound alone asked the
+    # UR5's joint 2 to slow from 0.79 to 0.63 rad/s in a tick: |Δq̇| 0.157 for
+    # a_max dt = 0.1 (up to 59 % over on these arms).
+    r = robot(name)
+    dt, a_max = 0.01, 10.0
+    limits = T.JointLimit(r, acceleration=a_max, gain=gain)
+    bounded = r.joint_position_indices[r.joint_position_bounded]
+    target = r.q0.copy()
+    target[bounded] = r.position_upper[bounded] + 0.5
+    ctrl = control.Controller(r, T.Stack([limits, T.PostureTask(r, target, gain=5.0)]), dt=dt)
+    q, v_prev, jumps, near = r.q0, np.zeros(r.nv), [], 0
+    for _ in range(400):
+        step = ctrl.step(q)
+        q = step.q
+        jumps.append(np.abs(step.v - v_prev).max())
+        v_prev = step.v
+        near += np.any(r.position_upper[bounded] - q[bounded] < 0.01)
+    assert max(jumps) <= a_max * dt + 1e-9
+    assert r.within_limits(q) and near > 100  # the joints did reach their limits
+    assert step.fault is None
+
+
 def test_a_priority_switch_is_blended_with_the_same_previous_velocity_for_both_orders():
     r = robot("panda")
     tgt = r.state(r.q0).placement(r.ee_frame)

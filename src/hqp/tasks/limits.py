@@ -33,7 +33,9 @@ class JointLimit(Limit):
     limits the position bound also keeps the joint able to stop before its
     limit, ``q̇ dt + q̇²/(2 a_max) ≤ q_max − q``, so approaching a limit never
     asks for more than ``a_max`` (every tick then keeps the acceleration
-    limits, through a priority switch too). When ``q`` is already
+    limits, through a priority switch too); a ``gain`` below ``1/dt`` only
+    softens the approach, its bound giving way to ``q̇_prev ∓ a_max dt``
+    where it would ask to brake harder. When ``q`` is already
     outside its range the position bound asks to come back: where position
     and velocity/acceleration bounds conflict, the position bound wins, so
     the rows stay consistent (``lower ≤ upper``).
@@ -135,6 +137,26 @@ class JointLimit(Limit):
             lo_pos[self._bounded] = rate * (self._lo - q)
             hi_pos[self._bounded] = rate * (self._hi - q)
         if self.acceleration is not None:
+            v_prev = (
+                np.zeros(self._iv.size)
+                if previous_velocity is None
+                else np.asarray(previous_velocity, dtype=float)[self._iv]
+            )
+            if self.gain is not None:
+                # A gentler approach than 1/dt must not ask to brake harder than
+                # a_max: inside the range, the gain's bound gives way to the
+                # acceleration rows, q̇_prev ∓ a_max dt (the stopping bound below
+                # still keeps the limit; outside it, the position bound wins).
+                hi_soft, lo_soft = v_prev - self.acceleration * dt, v_prev + self.acceleration * dt
+                if not self._all_bounded:
+                    hi_soft, lo_soft = hi_soft[self._bounded], lo_soft[self._bounded]
+                hi_gain, lo_gain = rate * (self._hi - q), rate * (self._lo - q)
+                hi_gain = np.where(hi_gain >= 0.0, np.maximum(hi_gain, hi_soft), hi_gain)
+                lo_gain = np.where(lo_gain <= 0.0, np.minimum(lo_gain, lo_soft), lo_gain)
+                if self._all_bounded:
+                    hi_pos, lo_pos = hi_gain, lo_gain
+                else:
+                    hi_pos[self._bounded], lo_pos[self._bounded] = hi_gain, lo_gain
             # A joint must still be able to stop before its limit braking at a_max:
             # v dt + v²/(2 a) ≤ q_max − q  ⇔  v ≤ a (√(dt² + 2 (q_max − q)/a) − dt).
             room_hi = np.maximum(self._hi - q, 0.0)
@@ -153,11 +175,7 @@ class JointLimit(Limit):
                 )
         others_lo, others_hi = self._neg_vmax, self._vmax
         if self.acceleration is not None:
-            v = (
-                np.zeros(self._iv.size)
-                if previous_velocity is None
-                else np.asarray(previous_velocity, dtype=float)[self._iv]
-            )
+            v = v_prev
             others_lo = np.maximum(others_lo, v - self.acceleration * dt)
             others_hi = np.minimum(others_hi, v + self.acceleration * dt)
             # Moving faster than v_max + a_max dt: the velocity limit wins over
