@@ -111,11 +111,13 @@ def main() -> None:
         def reference(lv=lv):
             return solve_cascade(lv, solver=args.solver)
 
-        def kernel(lv=lv):
-            return solve_cascade_compiled(lv)
+        warm = hqp.WarmStart()  # as a control loop keeps one
+
+        def kernel(lv=lv, warm=warm):
+            return solve_cascade_compiled(lv, warm_start=warm)
 
         def cold(lv=lv):
-            return solve_cascade_compiled(lv, warm_start=False)
+            return solve_cascade_compiled(lv)
 
         # One BLAS thread for the reference's whole measurement (entering
         # threadpool_limits on every call would cost more than a small solve).

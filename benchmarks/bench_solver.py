@@ -54,7 +54,11 @@ def main() -> None:
     args = parser.parse_args()
     warnings.filterwarnings("ignore")
     # The compiled kernel first; a named QP solver runs the numpy reference cascade.
-    configs: list[tuple[str, dict]] = [("hqp", {"kernel": "compiled"})]
+    # With a WarmStart, as a control loop solves (hqp.Controller keeps one).
+    configs: list[tuple[str, dict]] = [
+        ("hqp", {"kernel": "compiled", "warm_start": hqp.WarmStart()}),
+        ("hqp", {"kernel": "compiled"}),
+    ]
     configs += [("hqp", {"solver": s}) for s in hqp.installed_solvers()]
     configs += [(b, {}) for b in hqp.BACKENDS if b != "hqp"]
     for title, levels in PROBLEMS.items():
@@ -71,6 +75,7 @@ def main() -> None:
             med, p95 = summary(times)
             sol = hqp.solve(levels, backend, **opts)
             label = backend + (f" [{next(iter(opts.values()))}]" if opts else "")
+            label += ", warm" if "warm_start" in opts else ""
             print(
                 f"{label:<24}{med:>11.0f}{p95:>10.0f}{med / (base * 1e6):>12.1f}"
                 f"{sol.levels[2].residual:>18.6f}"

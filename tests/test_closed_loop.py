@@ -556,6 +556,64 @@ def test_a_gentle_approach_gain_keeps_the_acceleration_limits_when_joints_run_in
     assert step.fault is None
 
 
+def _capsule_sweep(r: robots.Robot):
+    """Panda: a capsule sweeping through the forearm, the hand on a circle.
+
+    Returns the controller and ``run(ticks)``, which gives q per tick from ``q0``.
+    """
+    state = r.state(r.q0)
+    home = state.placement(r.ee_frame)
+    through = state.geometry_placement("panda_link5_0").translation
+    capsule = robots.Capsule(
+        0.05, 0.2, position=through + np.array([0.0, 0.4, 0.0]), name="capsule"
+    )
+    ee = T.FrameTask(r.ee_frame, home, mode="position", gain=5.0, name="ee")
+    stack = T.Stack([
+        T.JointLimit(r, acceleration=15.0),
+        T.ObstacleLimit([capsule], d_safe=0.03, d_influence=0.15, gain=0.5),
+        ee,
+        T.PostureTask(r, r.q0, gain=0.5),
+    ])  # fmt: skip
+    ctrl = control.Controller(r, stack, dt=DT)
+
+    def run(ticks: int) -> tuple[np.ndarray, int]:
+        q, trajectory, near = r.q0, [], 0
+        for k in range(ticks):
+            t = k * DT
+            capsule.set_pose(
+                pin.SE3(
+                    pin.rpy.rpyToMatrix(0.0, 0.0, t),
+                    through + np.array([0.0, 0.4 * math.cos(0.8 * t), 0.0]),
+                ),
+                velocity=[0.0, -0.32 * math.sin(0.8 * t), 0.0],
+                angular_velocity=[0.0, 0.0, 1.0],
+            )
+            ee.set_target(home.translation + 0.1 * np.array([math.cos(t), math.sin(t), 0.0]))
+            step = ctrl.step(q)
+            assert step.fault is None
+            q = step.q
+            trajectory.append(q)
+            near += step.min_distance < 0.15
+        return np.array(trajectory), near
+
+    return ctrl, run
+
+
+def test_a_closed_loop_run_twice_in_one_process_repeats_to_the_last_bit():
+    # The compiled kernel's warm starts were kept per problem shape for the whole
+    # process: the second run started from the first one's active sets and
+    # differed from tick 608 on (1e-16, growing to 4e-7 rad by tick 2000; 2e-4 on
+    # the Kinova). Each controller now keeps its own, and reset() clears them.
+    r = robot("panda")
+    first, near = _capsule_sweep(r)[1](1000)
+    assert near > 300  # the obstacle rows were in the solve on most ticks
+    assert np.array_equal(_capsule_sweep(r)[1](1000)[0], first)  # a new controller
+    ctrl, run = _capsule_sweep(r)
+    run(300)
+    ctrl.reset()
+    assert np.array_equal(run(1000)[0], first)  # the same one, reset
+
+
 def test_a_priority_switch_is_blended_with_the_same_previous_velocity_for_both_orders():
     r = robot("panda")
     tgt = r.state(r.q0).placement(r.ee_frame)

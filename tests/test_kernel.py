@@ -303,6 +303,45 @@ def test_a_warm_start_from_a_different_problem_of_the_same_shape_gives_the_cold_
     np.testing.assert_allclose(warm_b[0], cold_b[0], rtol=0, atol=1e-12)
 
 
+def test_the_same_levels_give_the_same_x_to_the_last_bit_whatever_was_solved_before():
+    a = _robot_like(35, 1, tasks=[6, 6], half_spaces=5)
+    b = _robot_like(35, 2, tasks=[6, 6], half_spaces=5)
+    first = hqp.solve(a, kernel="compiled").x
+    hqp.solve(b, kernel="compiled")  # same shape: a shared warm start would guess from b
+    assert np.array_equal(hqp.solve(a, kernel="compiled").x, first)
+    # Two warm starts fed the same sequence keep the same history, and agree with cold.
+    runs = []
+    for warm in (hqp.WarmStart(), hqp.WarmStart()):
+        runs.append([hqp.solve(lv, kernel="compiled", warm_start=warm).x for lv in (b, a, b, a)])
+    assert all(np.array_equal(x, y) for x, y in zip(*runs, strict=True))
+    np.testing.assert_allclose(runs[0][-1], first, rtol=0, atol=1e-12)
+
+
+def test_a_warm_start_keeps_at_most_max_shapes_and_forgets_on_clear():
+    warm = hqp.WarmStart(max_shapes=2)
+    for n in (5, 6, 7):
+        hqp.solve([hqp.Level(A=np.eye(n), b=np.ones(n))], warm_start=warm)
+    assert len(warm) == 2
+    warm.clear()
+    assert len(warm) == 0
+
+
+@pytest.mark.parametrize("bad", [0, 2.5, True, "4"])
+def test_a_warm_start_with_a_bad_shape_count_is_refused(bad):
+    with pytest.raises(hqp.InvalidOptionError, match="max_shapes"):
+        hqp.WarmStart(max_shapes=bad)
+
+
+def test_a_warm_start_that_is_not_one_or_given_to_a_projector_backend_is_refused():
+    levels = [hqp.Level(A=np.eye(3), b=np.ones(3))]
+    with pytest.raises(hqp.InvalidOptionError, match=r"warm_start must be an hqp\.WarmStart"):
+        hqp.solve(levels, warm_start=True)
+    with pytest.raises(ValueError, match=r"does not take \['warm_start'\]"):
+        hqp.solve(levels, "extended", warm_start=hqp.WarmStart())
+    with pytest.raises(hqp.InvalidOptionError, match="warm_start must be"):
+        solve_cascade_compiled(levels, warm_start={})
+
+
 # ---------------------------------------------------------------- failures and bad input
 
 

@@ -102,7 +102,8 @@ def test_a_supported_but_uninstalled_solver_is_refused_as_not_installed():
         (
             "hqp",
             {"alpha": 0.5},
-            r"backend 'hqp' does not take \['alpha'\]; it takes \['damping', 'kernel', 'solver'\]",
+            r"backend 'hqp' does not take \['alpha'\]; "
+            r"it takes \['damping', 'kernel', 'solver', 'warm_start'\]",
         ),
         ("augmented", {"solver": "proxqp"}, r"backend 'augmented' does not take \['solver'\]"),
         ("successive", {"alpha": 1.5}, r"alpha must be in \[0, 1\], got 1.5"),

@@ -51,6 +51,7 @@ from hqp.linalg import damped_pinv, nullspace_basis, nullspace_projector, pinv
 from hqp.qp import DEFAULT_SOLVER, installed_solvers
 from hqp.solution import LevelResult, LevelStatus, Solution
 from hqp.solve import BACKENDS, DEFAULT_DAMPING, DEFAULT_TOLERANCE, solve
+from hqp.warm_start import WarmStart
 
 try:
     __version__ = importlib.metadata.version("hqp")
@@ -86,6 +87,7 @@ __all__ = [
     "UnknownFrameError",
     "UnknownRobotError",
     "UnknownSolverError",
+    "WarmStart",
     "__version__",
     "damped_pinv",
     "installed_solvers",

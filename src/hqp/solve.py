@@ -30,6 +30,7 @@ from hqp.errors import (
 from hqp.level import Level
 from hqp.qp import DEFAULT_SOLVER, check_solver
 from hqp.solution import LevelResult, LevelStatus, Solution
+from hqp.warm_start import WarmStart, _check_warm_start
 
 logger = logging.getLogger("hqp")
 
@@ -51,7 +52,7 @@ DEFAULT_TOLERANCE = 1e-6
 
 # Which keyword options each backend takes (others are refused, not ignored).
 _OPTIONS: dict[str, frozenset[str]] = {
-    "hqp": frozenset({"solver", "damping", "kernel"}),
+    "hqp": frozenset({"solver", "damping", "kernel", "warm_start"}),
     "successive": frozenset({"alpha"}),
     "augmented": frozenset(),
     "extended": frozenset(),
@@ -70,6 +71,7 @@ def solve(
     alpha: float | None = None,
     phi_dot: ArrayLike | None = None,
     kernel: str = "auto",
+    warm_start: WarmStart | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
 ) -> Solution:
     """Solve a hierarchy of levels, highest priority first.
@@ -99,6 +101,12 @@ def solve(
             qpsolvers with ``solver``) or ``"auto"`` (default: the compiled
             kernel unless a ``solver`` is named, so that comparing QP solvers
             compares them). Both give the same ``x`` (``tests/test_kernel.py``).
+        warm_start: For the compiled kernel, a :class:`~hqp.WarmStart` whose
+            active sets (of the previous solve of the same shape) start each
+            QP: pass one for the ticks of a loop (a
+            :class:`~hqp.control.Controller` keeps its own). ``None``
+            (default): every QP starts cold, and the same levels always give
+            the same ``x`` to the last bit. Warm and cold agree to round-off.
         tolerance: Residual/violation threshold for a level to count as satisfied.
 
     Returns:
@@ -115,9 +123,11 @@ def solve(
     levels = _check_levels(levels)
     if not isinstance(backend, str) or backend not in BACKENDS:
         raise UnknownBackendError(f"unknown backend {backend!r}; choose one of {list(BACKENDS)}")
-    # "hqp" takes solver, damping and kernel: only the other two can be extra.
+    # "hqp" takes solver, damping, kernel and warm_start: only the other two can be extra.
     if backend != "hqp" or priority_weights is not None or alpha is not None:
-        _check_options(backend, solver, damping, priority_weights, alpha, kernel)
+        _check_options(backend, solver, damping, priority_weights, alpha, kernel, warm_start)
+    if warm_start is not None and type(warm_start) is not WarmStart:
+        _check_warm_start(warm_start)
     if not (type(tolerance) is float and 0.0 < tolerance < math.inf):
         tolerance = positive(tolerance, "tolerance")
     phi = (
@@ -140,7 +150,7 @@ def solve(
                 fallback = check_solver(fallback)
             # Levels, damping, phi_dot and fallback are checked: not again in there.
             x, methods, solvers, times, failed, minimum_norm, partial = (
-                kernel_module._solve_checked(levels, lam, phi, fallback)
+                kernel_module._solve_checked(levels, lam, phi, fallback, warm_start)
             )
         else:
             qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
@@ -249,6 +259,7 @@ def _check_options(
     priority_weights: object,
     alpha: object,
     kernel: object,
+    warm_start: object = None,
 ) -> None:
     """Refuse the options :func:`solve` was given that ``backend`` does not take."""
     given = {
@@ -259,6 +270,7 @@ def _check_options(
             "priority_weights": priority_weights,
             "alpha": alpha,
             "kernel": None if isinstance(kernel, str) and kernel == "auto" else kernel,
+            "warm_start": warm_start,
         }.items()
         if v is not None
     }

@@ -21,11 +21,13 @@ by default). Inside, it differs in three ways:
   :attr:`~hqp.backends.cascade.CascadeResult.solvers`, in a basis where the
   Hessian is diagonal; a singular one goes through the proximal-point loop
   of :mod:`hqp.qp`.
-- Each QP is warm-started from the active set of the previous call of the
-  same shape (a control loop solves nearly the same problem every tick). A
-  guessed active set is only accepted if it satisfies the optimality
-  conditions; otherwise the solve starts cold, so the answer does not depend
-  on the history.
+- Given a :class:`~hqp.warm_start.WarmStart`, each QP is warm-started from
+  the active set of that caller's previous call of the same shape (a control
+  loop solves nearly the same problem every tick). A guessed active set is
+  only accepted if it satisfies the optimality conditions, so warm and cold
+  solves agree to round-off (3e-14 in a Panda loop), not to the last bit:
+  the state is the caller's, and without one every QP starts cold, so a
+  solve never depends on what another caller solved before.
 
 If the kernel's QP fails on a level (iteration cap, numerical breakdown), that
 one QP is posed exactly as the reference poses it and re-solved by
@@ -49,8 +51,6 @@ from __future__ import annotations
 import functools
 import math
 import numbers
-import threading
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -62,12 +62,13 @@ from hqp.backends.cascade import CascadeResult
 from hqp.errors import InvalidHierarchyError, InvalidOptionError
 from hqp.level import Level
 from hqp.qp import check_solver, solve_qp
+from hqp.warm_start import WarmStart, _check_warm_start
 
 #: Name in :attr:`CascadeResult.solvers` of the levels whose QP the kernel solved.
 KERNEL_SOLVER = _cascade.KERNEL_SOLVER
 #: qpsolvers solver that re-solves a QP the kernel fails on.
 DEFAULT_FALLBACK_SOLVER = "daqp"
-#: Problem shapes whose workspaces (and warm-start active sets) are kept.
+#: Problem shapes whose workspaces are kept for cold starts.
 MAX_CACHED_SHAPES = 32
 
 # The reference's damping constants, handed to the kernel on every call so that
@@ -77,8 +78,9 @@ _STEP_TRUST = float(getattr(_reference, "STEP_TRUST", math.inf))
 _STEP_RATIO = float(getattr(_reference, "STEP_RATIO", math.inf))
 _SPANNED_RATIO = float(getattr(_reference, "SPANNED_RATIO", 0.0))
 
-_kernels: OrderedDict[tuple, _cascade.Kernel] = OrderedDict()
-_kernels_lock = threading.Lock()
+# Workspaces of the solves without a WarmStart: every call starts cold, so the
+# history they keep is never read.
+_COLD = WarmStart(max_shapes=MAX_CACHED_SHAPES)
 
 
 def solve_cascade_compiled(
@@ -87,7 +89,7 @@ def solve_cascade_compiled(
     damping: float | Sequence[float] = 0.0,
     phi_dot: ArrayLike | None = None,
     fallback_solver: str | None = DEFAULT_FALLBACK_SOLVER,
-    warm_start: bool = True,
+    warm_start: WarmStart | None = None,
 ) -> CascadeResult:
     """Solve the hierarchy lexicographically with the compiled kernel.
 
@@ -103,8 +105,10 @@ def solve_cascade_compiled(
             returned; ``None`` for the minimum-norm optimum.
         fallback_solver: qpsolvers solver for a QP the kernel fails on, or
             ``None`` to report such a level failed.
-        warm_start: Start each QP from the active set of the previous call
-            with the same shape (the result does not depend on it).
+        warm_start: Start each QP from the active set this
+            :class:`~hqp.warm_start.WarmStart` kept from its previous call of
+            the same shape (the result agrees with a cold start to round-off);
+            ``None``: every QP starts cold.
 
     Returns:
         The cascade's result; ``solvers`` says ``"hqp-kernel"`` for the levels
@@ -117,6 +121,7 @@ def solve_cascade_compiled(
             length; ``phi_dot`` of the wrong shape or not finite.
         UnknownSolverError: ``fallback_solver`` is not installed.
     """
+    _check_warm_start(warm_start)
     arrays = []
     shape = []
     for k, level in enumerate(levels):
@@ -147,13 +152,15 @@ def _solve_checked(
     damping: float | Sequence[float],
     phi_dot: np.ndarray | None,
     fallback_solver: str,
+    warm_start: WarmStart | None = None,
 ) -> tuple[np.ndarray, list[str], list[str | None], list[float], list[int], bool, np.ndarray]:
     """:func:`solve_cascade_compiled` of arguments :func:`hqp.solve` has checked already.
 
     ``levels`` are ``Level`` objects of one width, ``damping`` is a float or
     a tuple of floats (one per level), each finite and ≥ 0, ``phi_dot`` is
-    ``None`` or a finite float vector of that width, and ``fallback_solver``
-    is installed; nothing is checked again.
+    ``None`` or a finite float vector of that width, ``fallback_solver``
+    is installed and ``warm_start`` is ``None`` or a ``WarmStart``; nothing
+    is checked again.
 
     Returns:
         ``(x, methods, solvers, times, failed, minimum_norm, partial)``, the
@@ -172,10 +179,11 @@ def _solve_checked(
     n = shape[0][0]
     x = np.empty(n)
     partial = np.empty((len(arrays), n))
-    _, methods, solvers, times, failed, minimum_norm, _, _ = _kernel(tuple(shape)).solve(
+    kernel = (_COLD if warm_start is None else warm_start).kernel(tuple(shape))
+    _, methods, solvers, times, failed, minimum_norm, _, _ = kernel.solve(
         arrays,
         damping if type(damping) is float else list(damping),
-        True,
+        warm_start is not None,
         _fallback(fallback_solver),
         -1,
         _DAMPING_SCALE,
@@ -196,15 +204,16 @@ def _solve(
     lams: float | list[float],
     phi: np.ndarray | None,
     fallback: Callable[..., tuple[np.ndarray | None, str | None]] | None,
-    warm_start: bool,
+    warm_start: WarmStart | None,
 ) -> CascadeResult:
-    """One call of the kernel kept for ``shape`` on checked arguments."""
+    """One call of the kernel of ``shape`` on checked arguments."""
     x = np.empty(n)
     partial = np.empty((len(arrays), n))
-    _, methods, solvers, times, failed, minimum_norm, _, used = _kernel(shape).solve(
+    kernel = (_COLD if warm_start is None else warm_start).kernel(shape)
+    _, methods, solvers, times, failed, minimum_norm, _, used = kernel.solve(
         arrays,
         lams,
-        warm_start,
+        warm_start is not None,
         fallback,
         -1,
         _DAMPING_SCALE,
@@ -245,17 +254,6 @@ def _dampings(damping: float | Sequence[float], k: int) -> float | list[float]:
         if not (math.isfinite(value) and value >= 0.0):
             raise InvalidOptionError(f"damping must be finite and >= 0, got {damping!r}")
     return values[0] if scalar else values
-
-
-def _kernel(shape: tuple) -> _cascade.Kernel:
-    """The kernel (workspaces, warm-start active sets) kept for hierarchies of this shape."""
-    kernel = _kernels.get(shape)
-    if kernel is None:
-        with _kernels_lock:
-            kernel = _kernels.setdefault(shape, _cascade.Kernel())
-            while len(_kernels) > MAX_CACHED_SHAPES:
-                _kernels.popitem(last=False)
-    return kernel
 
 
 @functools.cache

@@ -34,6 +34,7 @@ from hqp.solution import Solution
 from hqp.solve import BACKENDS, KERNELS, solve
 from hqp.tasks import JointLimit, Limit, Objective, Stack, Task, Tick
 from hqp.tasks.stack import Levels
+from hqp.warm_start import WarmStart
 
 from .guard import PriorityGuard
 from .levels import build_level, build_levels
@@ -211,11 +212,13 @@ def _velocity(
     objectives: dict[str, Objective] | None = None,
     damping_factors: tuple[float, ...] = (),
     phi_dot: Task | ArrayLike | None = None,
+    warm_start: WarmStart | None = None,
 ) -> tuple[NDArray[np.float64], Solution | None]:
     """The joint velocity of ``order`` at ``tick`` under ``options``.
 
     ``damping_factors`` (backend ``"hqp"``) multiply the damping of each level;
-    ``phi_dot`` is the homogeneous term (see :class:`Controller`).
+    ``phi_dot`` is the homogeneous term (see :class:`Controller`);
+    ``warm_start`` the caller's warm starts of the compiled kernel.
     """
     if options.obstacle_formula is not None:
         return _formula_velocity(order, tick, options), None
@@ -226,6 +229,8 @@ def _velocity(
         if options.solver is not None:
             kwargs["solver"] = options.solver
         kwargs["kernel"] = options.kernel
+        if warm_start is not None:
+            kwargs["warm_start"] = warm_start
     lam = options.effective_damping
     if lam is not None:
         if damping_factors and options.backend == "hqp":
@@ -600,6 +605,9 @@ class Controller:
         self._v = np.zeros(robot.nv)
         self._started = False
         self._guard = PriorityGuard()
+        # The compiled kernel's active sets from this controller's own ticks:
+        # never another's, so a run repeated in one process repeats exactly.
+        self._warm_start = WarmStart()
         self._fault_ticks = 0
 
     @property
@@ -626,13 +634,18 @@ class Controller:
         self._phi_dot = _check_phi_dot(value, self.robot)
 
     def reset(self, velocity: ArrayLike | None = None) -> None:
-        """Forget the previous velocity (or set it, e.g. a robot already moving) and any blend."""
+        """Forget the previous velocity (or set it, e.g. a robot already moving) and any blend.
+
+        The priority guard's trust and the kernel's warm starts go too: the next
+        ticks run as those of a new controller would.
+        """
         self._v = (
             np.zeros(self.robot.nv) if velocity is None else self.robot.check_velocity(velocity)
         )
         self._started = velocity is not None
         self._previous = None
         self._guard.reset()
+        self._warm_start.clear()
 
     def _command(
         self, order: Levels, tick: Tick, objectives: dict[str, Objective]
@@ -646,7 +659,9 @@ class Controller:
             and self._previous is None
         )
         factors = self._guard.damping_factors if guarded else ()
-        v, solution = _velocity(order, tick, options, objectives, factors, self._phi_dot)
+        v, solution = _velocity(
+            order, tick, options, objectives, factors, self._phi_dot, self._warm_start
+        )
         if guarded and solution is not None:
             scales = self._guard.scales(order, objectives, self.dt)
             v = self._guard.velocity(solution, scales)
@@ -658,8 +673,9 @@ class Controller:
                 self._previous = None
             else:
                 v_old, _ = _velocity(
-                    self._previous[0], tick, self._previous[1], phi_dot=self._phi_dot
-                )
+                    self._previous[0], tick, self._previous[1], phi_dot=self._phi_dot,
+                    warm_start=self._warm_start,
+                )  # fmt: skip
                 w = 0.5 - 0.5 * math.cos(math.pi * s)  # raised cosine: zero slope at both ends
                 v = (1 - w) * v_old + w * v
         if guarded:
