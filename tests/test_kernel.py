@@ -303,6 +303,35 @@ def test_a_warm_start_from_a_different_problem_of_the_same_shape_gives_the_cold_
     np.testing.assert_allclose(warm_b[0], cold_b[0], rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("kernel", ["compiled", "python"])
+def test_a_damped_level_below_a_box_that_excludes_rest_compensates_the_motion_the_box_forces(
+    kernel,
+):
+    # Six joints must keep moving (an acceleration box that excludes 0, as on a
+    # quadruped braking); the task below can cancel their effect with the six
+    # others. Damping the task's step from the box's point kept that forced
+    # motion in the trade: residual 6.35e-3, more than ||b|| = 6.31e-3, worse
+    # than not moving in task space. The damped start (x − Z Zᵀ x, the lecture's
+    # DLS on q̇ itself) leaves 1.2e-4.
+    rng = np.random.default_rng(3)
+    n = 12
+    lower, upper = np.full(n, -1.0), np.full(n, 1.0)
+    lower[:6] = 0.6
+    box = hqp.Level(C=np.eye(n), lower=lower, upper=upper, name="box")
+    task = hqp.Level(A=0.3 * rng.standard_normal((3, n)), b=0.002 * rng.standard_normal(3))
+    damped = hqp.solve([box, task], damping=0.05, kernel=kernel)
+    exact = hqp.solve([box, task], kernel=kernel)
+    b = np.linalg.norm(task.b)
+    assert exact.levels[1].residual < 1e-9  # the compensation exists
+    assert np.linalg.norm(task.A @ damped.partial[0] - task.b) > 100 * b  # the box's point
+    assert damped.levels[1].residual < 0.03 * b
+    assert damped.levels[0].violation < 1e-9  # the box still holds
+    other = hqp.solve(
+        [box, task], damping=0.05, kernel="python" if kernel == "compiled" else "compiled"
+    )
+    np.testing.assert_allclose(damped.x, other.x, rtol=0, atol=1e-9)
+
+
 def test_the_same_levels_give_the_same_x_to_the_last_bit_whatever_was_solved_before():
     a = _robot_like(35, 1, tasks=[6, 6], half_spaces=5)
     b = _robot_like(35, 2, tasks=[6, 6], half_spaces=5)

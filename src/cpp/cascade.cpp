@@ -378,6 +378,28 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
       w.rhs.resize(0);
     }
     double lam = level_damping(options.damping[k], level, w);
+    // cascade._damped_start: a damped equality level's step starts from the part
+    // of x the levels above fix, x0 = x − Z Zᵀ x, with λ read from there.
+    bool shifted = false;
+    if (lam > 0.0 && !level.C) {
+      w.x_above = x_;
+      w.rhs_above = w.rhs;
+      if (Z_identity_) {
+        x_.setZero();
+      } else {
+        w.Ztx.noalias() = Z_.transpose() * w.x_above;
+        x_.noalias() -= Z_ * w.Ztx;
+      }
+      w.rhs.noalias() = *level.b - *level.A * x_;
+      const double lam0 = level_damping(options.damping[k], level, w);
+      if (lam0 > 0.0) {
+        lam = lam0;
+        shifted = true;
+      } else {
+        x_ = w.x_above;
+        w.rhs = w.rhs_above;
+      }
+    }
     // Closed-form damped least-squares step (linalg.damped_solve_and_nullspace):
     // the unconstrained minimum of the level's objective in the basis T.
     objective(w, lam);
@@ -418,6 +440,7 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
       }
       if (!solved) {
         // Keep the higher levels' solution and hold nothing for this level.
+        if (shifted) x_ = w.x_above;
         result.damping.push_back(lam);
         result.solvers.push_back(solver);
         result.failed.push_back(static_cast<int>(k));

@@ -162,6 +162,7 @@ struct LevelWork {
   // damped twin (a limit level at an algorithmic singularity).
   std::vector<int64_t> warm_keys, warm_keys_damped;
   Eigen::VectorXd z_exact;
+  Eigen::VectorXd x_above, Ztx, rhs_above;  // the damped start (cascade._damped_start)
   std::vector<int> warm, lookup;
   DualActiveSetQP qp;
 };

@@ -84,6 +84,32 @@ def level_damping(damping: float, level: Level, rhs: np.ndarray) -> float:
     return damping * r / float(np.sqrt(r * r + DAMPING_SCALE * DAMPING_SCALE))
 
 
+def _damped_start(
+    level: Level, x: np.ndarray, Z: np.ndarray, damping: float, rhs: np.ndarray, lam: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Where a damped equality level's step starts: ``(x₀, b − A x₀, λ_k)``.
+
+    The lecture's damped least squares damps the joint velocity itself,
+    ``min ||J q̇ − ẋ||² + λ²||q̇||²``. In the freedom ``x + Z z`` that is
+    ``||x₀ + Z z||² = ||x₀||² + ||z − Zᵀx||²`` with ``x₀ = x − Z Zᵀ x``: the damped
+    step starts from ``x₀``, the part of ``x`` the levels above fix, and the
+    level's λ is read from what it asks from there. After equality levels
+    ``x`` is orthogonal to ``Z`` and ``x₀ = x``; an inequality level above can
+    leave a free component in ``x`` (a box of acceleration rows that excludes
+    0 moves every joint), which damping the step from ``x`` would keep and
+    trade against the level's own rows (a quadruped's feet slipping 11 mm).
+    The inequalities held from above still bind the result (the QP path).
+    """
+    if level.C is not None:
+        return x, rhs, lam
+    x0 = x - Z @ (Z.T @ x)
+    rhs0 = level.b - level.A @ x0
+    lam0 = level_damping(damping, level, rhs0)
+    if lam0 == 0.0:
+        return x, rhs, lam
+    return x0, rhs0, lam0
+
+
 def _project(rows: np.ndarray, Z: np.ndarray) -> np.ndarray:
     """``rows @ Z`` with round-off zeroed.
 
@@ -261,12 +287,15 @@ def solve_cascade(
 
         M = _project(level.A, Z) if level.A is not None else np.zeros((0, r))
         rhs = level.b - level.A @ x if level.A is not None else np.zeros(0)
+        x_above = x  # the point the levels above reached (kept if this level fails)
+        lam = level_damping(lams[k], level, rhs)
+        if lam > 0.0:
+            x, rhs, lam = _damped_start(level, x, Z, lams[k], rhs, lam)
 
         # Unconstrained least squares first: when it keeps every inequality
         # (this level's with zero slack, and those held from above) it is the
         # QP's optimum too, since it minimises a lower bound of the objective.
         # In a control loop this is the common case (limits not active).
-        lam = level_damping(lams[k], level, rhs)
         z, N_M = damped_solve_and_nullspace(M, rhs, lam)
         if _keeps_inequalities(level, inherited, x + Z @ z):
             result.methods.append("svd")
@@ -286,6 +315,7 @@ def solve_cascade(
             if z is None:
                 # Keep the higher levels' solution and hold nothing for this
                 # level, so the levels below keep all the freedom they had.
+                x = x_above
                 result.damping.append(lam)
                 result.failed.append(k)
                 result.partial.append(x.copy())
