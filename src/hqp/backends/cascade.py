@@ -90,9 +90,10 @@ def _damped_start(
     """Where a damped equality level's step starts: ``(x₀, b − A x₀, λ_k)``.
 
     The lecture's damped least squares damps the joint velocity itself,
-    ``min ||J q̇ − ẋ||² + λ²||q̇||²``. In the freedom ``x + Z z`` that is
-    ``||x₀ + Z z||² = ||x₀||² + ||z − Zᵀx||²`` with ``x₀ = x − Z Zᵀ x``: the damped
-    step starts from ``x₀``, the part of ``x`` the levels above fix, and the
+    ``min ||J q̇ − ẋ||² + λ²||q̇||²``. In the freedom, ``q̇ = x + Z z = x₀ + Z z'``
+    with ``x₀ = x − Z Zᵀ x`` and ``z' = z + Zᵀ x``, so ``||q̇||² = ||x₀||² + ||z'||²``
+    (``Z`` orthonormal): the damped step ``z'`` starts from ``x₀``, the part of ``x``
+    the levels above fix, and the
     level's λ is read from what it asks from there. After equality levels
     ``x`` is orthogonal to ``Z`` and ``x₀ = x``; an inequality level above can
     leave a free component in ``x`` (a box of acceleration rows that excludes
