@@ -10,6 +10,7 @@ round-off whatever each does inside.
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -330,6 +331,33 @@ def test_a_damped_level_below_a_box_that_excludes_rest_compensates_the_motion_th
         [box, task], damping=0.05, kernel="python" if kernel == "compiled" else "compiled"
     )
     np.testing.assert_allclose(damped.x, other.x, rtol=0, atol=1e-9)
+
+
+def test_both_kernels_take_the_same_step_on_a_talos_obstacle_level_with_many_exact_optima():
+    # One tick of a Talos loop (joint limits / feet / CoM / obstacles / hands /
+    # posture, λ = 0.05, tests/data/talos_obstacle_tick.npz): the obstacle level
+    # has no equality rows, so its exact step is one of many optima. Whether its
+    # binding rows were nearly spanned above was read at the end of that step,
+    # so the answer followed the QP's pick: the compiled kernel took the damped
+    # step (violation 1.7e-2, best_effort), the reference the exact one
+    # (satisfied), and x differed by 0.34. It is now read at the point the
+    # levels above reached.
+    data = np.load(Path(__file__).parent / "data" / "talos_obstacle_tick.npz")
+    levels = [
+        hqp.Level(
+            name=str(data[f"{k}_name"]),
+            **{
+                f: data[f"{k}_{f}"] for f in ("A", "b", "C", "lower", "upper") if f"{k}_{f}" in data
+            },
+        )
+        for k in range(6)
+    ]
+    damping = tuple(float(v) for v in data["damping"])
+    compiled = hqp.solve(levels, damping=damping, kernel="compiled")
+    reference = hqp.solve(levels, damping=damping, kernel="python")
+    assert [lv.status for lv in compiled.levels] == [lv.status for lv in reference.levels]
+    np.testing.assert_allclose(compiled.x, reference.x, rtol=0, atol=1e-6)
+    assert compiled.levels[2].status == "satisfied"  # feet and CoM held exactly
 
 
 def test_the_same_levels_give_the_same_x_to_the_last_bit_whatever_was_solved_before():

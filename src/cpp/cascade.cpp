@@ -533,9 +533,8 @@ double Cascade::level_damping(double lam, const LevelInput& level, const LevelWo
 bool Cascade::binding_rows_spanned(const LevelInput& level, LevelWork& w) {
   const double ratio = options_->spanned_ratio;
   if (!(ratio > 0.0) || !level.C) return false;
-  w.xt = x_;
-  w.xt.noalias() += Z_ * w.z;
-  w.values.noalias() = *level.C * w.xt;
+  // At the point the levels above reached: the rows the level must act on.
+  w.values.noalias() = *level.C * x_;
   for (Index i = 0; i < level.C->rows(); ++i) {
     const bool binding = w.values[i] >= (*level.upper)[i] - VIOLATED_ROW_TOL ||
                          w.values[i] <= (*level.lower)[i] + VIOLATED_ROW_TOL;

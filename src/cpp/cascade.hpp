@@ -186,7 +186,7 @@ class Cascade {
                 const Fallback& fallback, std::string& solver,
                 std::vector<int64_t>& warm_keys);
   bool minimum_norm(const Options& options, const Fallback& fallback);
-  // cascade._binding_rows_spanned: a row binding at x + Z z nearly spanned above.
+  // cascade._binding_rows_spanned: a row binding at x nearly spanned above.
   bool binding_rows_spanned(const LevelInput& level, LevelWork& w);
   // cascade.level_damping: λ_k of an equality level's step.
   double level_damping(double lam, const LevelInput& level, const LevelWork& w) const;

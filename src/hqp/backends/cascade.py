@@ -310,7 +310,7 @@ def solve_cascade(
                 z, used, lam = _trusted_step(
                     z, used, lams[k], functools.partial(
                         _level_qp, level, x, Z, M, rhs, inherited, solver=solver
-                    ), spanned=_binding_rows_spanned(level, x + Z @ z, Z),
+                    ), spanned=_binding_rows_spanned(level, x, Z),
                 )  # fmt: skip
             result.solvers.append(used)
             if z is None:
@@ -389,7 +389,11 @@ def _trusted_step(
 def _binding_rows_spanned(level: Level, x: np.ndarray, Z: np.ndarray) -> bool:
     """Whether a row of the level binding at ``x`` is nearly spanned by the levels above.
 
-    Binding: at or outside its bounds (within :data:`VIOLATED_ROW_TOL`).
+    Binding: at or outside its bounds (within :data:`VIOLATED_ROW_TOL`) at the
+    point the levels above reached, the rows the level must act on. (Read at
+    the exact step's end instead, the answer depended on which of an
+    inequality level's many optima the QP returned: the two kernels, both
+    exact, then took different steps on a Talos obstacle level.)
     Spanned: ``||C_i Z|| < SPANNED_RATIO ||C_i||`` (:data:`SPANNED_RATIO`).
     """
     C = level.C
