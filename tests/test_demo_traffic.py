@@ -338,9 +338,14 @@ def test_drag_messages_with_nan_far_or_malformed_poses_are_refused_and_every_tab
             for m in tab.since(0)
             if m["type"] == "SetPositionMessage" and m["name"] in names
         }
-        return np.allclose(shown.get(names[0], before), before) and np.allclose(
-            shown.get(names[1], obstacle_before), obstacle_before
-        )
+
+        def at(name: str, accepted: np.ndarray) -> bool:
+            # viser may relay the refused pose itself (a 2-vector too) before the
+            # server's correction: not there yet, rather than a broadcasting error.
+            position = np.asarray(shown.get(name, accepted), dtype=float)
+            return position.shape == accepted.shape and np.allclose(position, accepted)
+
+        return at(names[0], before) and at(names[1], obstacle_before)
 
     def ticks_later(count: int) -> None:
         ticks = demo.snapshot().ticks
