@@ -18,15 +18,13 @@ benchmarks/bench_demo_load.py.
   viser's event-loop thread, the server process's CPU and the load average:
   enough to tell a server that is too slow from a machine that is too busy. It
   also counts the cyclic garbage collector's pauses, which stop every thread.
-* :func:`standalone_heap` freezes the test process's heap while a demo runs in it
-  (see there): the demo then pays for its own garbage, as in ``hqp demo``.
+* :func:`standalone_heap` (from ``_gc_pauses``) freezes the test process's heap while a
+  demo runs in it: the demo then pays for its own garbage, as in ``hqp demo``.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import gc
 import itertools
 import json
 import math
@@ -36,7 +34,7 @@ import struct
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,6 +46,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "e2e"))  # the browser harness
+from _gc_pauses import GcPauses
 from viser_harness import wait_until as _harness_wait_until
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
@@ -323,72 +322,6 @@ class LoopReport:
             f"{self.load[1]:.1f} on {self.cores} cores"
             + ("" if self.gc is None else f"; {self.gc}")
         )
-
-
-class GcPauses:
-    """The cyclic garbage collector's runs from :meth:`start` to :meth:`stop`.
-
-    A collection holds the GIL, so it stops the demo's loop whichever thread ran
-    it; a full one over a test process's heap took 150-230 ms (300 000 objects,
-    after 800 tests), which a 100 Hz loop cannot make up.
-    """
-
-    def __init__(self) -> None:
-        self.pauses: list[tuple[int, float]] = []  # (generation, seconds)
-        self._began: dict[int, float] = {}
-
-    def _callback(self, phase: str, info: dict[str, int]) -> None:
-        if phase == "start":
-            self._began[threading.get_ident()] = time.perf_counter()
-            return
-        began = self._began.pop(threading.get_ident(), None)
-        if began is not None:
-            self.pauses.append((info["generation"], time.perf_counter() - began))
-
-    def start(self) -> GcPauses:
-        gc.callbacks.append(self._callback)
-        return self
-
-    def stop(self) -> GcPauses:
-        if self._callback in gc.callbacks:
-            gc.callbacks.remove(self._callback)
-        return self
-
-    @property
-    def total(self) -> float:
-        """Seconds paused in all."""
-        return sum(p for _, p in self.pauses)
-
-    @property
-    def longest(self) -> float:
-        """The longest pause (s), 0 without any."""
-        return max((p for _, p in self.pauses), default=0.0)
-
-    def __str__(self) -> str:
-        full = sum(1 for g, _ in self.pauses if g == 2)
-        return (
-            f"garbage collector {len(self.pauses)} runs ({full} full), "
-            f"{1e3 * self.total:.0f} ms in all, longest {1e3 * self.longest:.1f} ms"
-        )
-
-
-@contextlib.contextmanager
-def standalone_heap() -> Iterator[None]:
-    """Run a demo in the test process as if it had the process to itself.
-
-    Every object the earlier tests left alive is moved out of the collector's
-    reach (``gc.freeze``) until the block ends: a full collection then walks the
-    demo's own objects, as in an ``hqp demo`` process (100 000 objects, full
-    collections of 20-50 ms, two of them in 20 s, both at start-up), instead of
-    the whole suite's heap (150-230 ms each, several a minute, whichever test
-    thread triggered them).
-    """
-    gc.collect()
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
 
 
 class LoopWindow:

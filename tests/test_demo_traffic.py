@@ -39,11 +39,11 @@ from _demo_clients import (
     open_fds,
     raw_websocket,
     rss_mb,
-    standalone_heap,
     start_flood,
     transform_update,
     wait_until,
 )
+from _gc_pauses import standalone_heap
 
 from hqp import cli
 from hqp.demos import build_app

@@ -1,7 +1,7 @@
 """A control loop in steady state makes no garbage cycles and no work for a full collection.
 
 Python's cycle collector holds the GIL and stops every thread while it runs: a
-full collection over a large heap takes 20-250 ms (``tests/_demo_clients.py``,
+full collection over a large heap takes 20-250 ms (``tests/_gc_pauses.py``,
 :class:`GcPauses`), far beyond a 1 kHz period. Objects freed by reference
 counting cost it nothing; a reference cycle made every tick, or a cache that
 grows, would make the young collections find work and, as survivors pile up,
@@ -24,6 +24,7 @@ import gc
 import numpy as np
 import pinocchio as pin
 import pytest
+from _gc_pauses import GcPauses
 
 from hqp import control, robots
 from hqp import tasks as T
@@ -86,16 +87,10 @@ def test_a_steady_control_loop_leaves_no_cycles_and_starts_no_full_collection(sc
     for k in range(WARM_UP):
         move(k)
         q = ctrl.step(q).q
-    generations: list[int] = []
-
-    def watch(phase: str, info: dict[str, int]) -> None:
-        if phase == "start":
-            generations.append(info["generation"])
-
     gc.collect()
     objects = len(gc.get_objects())
     near = 0  # ticks with an obstacle inside the limit's influence distance (0.2 m)
-    gc.callbacks.append(watch)
+    pauses = GcPauses().start()
     gc.set_debug(gc.DEBUG_SAVEALL)  # what a collection frees stays in gc.garbage
     try:
         for k in range(WARM_UP, WARM_UP + TICKS):
@@ -109,7 +104,8 @@ def test_a_steady_control_loop_leaves_no_cycles_and_starts_no_full_collection(sc
     finally:
         gc.set_debug(0)
         gc.garbage.clear()
-        gc.callbacks.remove(watch)
+        pauses.stop()
+    generations = [generation for generation, _ in pauses.pauses]
     assert np.isfinite(q).all() and result.fault is None
     if scene is _panda_with_moving_obstacles:
         assert near == TICKS  # the obstacle rows were built on every tick

@@ -379,9 +379,10 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
     }
     double lam = level_damping(options.damping[k], level, w);
     // cascade._damped_start: a damped equality level's step starts from the part
-    // of x the levels above fix, x0 = x − Z Zᵀ x, with λ read from there.
+    // of x the levels above fix, x0 = x − Z Zᵀ x, with λ read from there
+    // (λ > 0: equality rows only, level_damping gives limit levels 0).
     bool shifted = false;
-    if (lam > 0.0 && !level.C) {
+    if (lam > 0.0) {
       w.x_above = x_;
       w.rhs_above = w.rhs;
       if (Z_identity_) {

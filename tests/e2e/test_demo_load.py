@@ -34,7 +34,8 @@ import os
 from pathlib import Path
 
 import pytest
-from _demo_clients import browser_tab_load, standalone_heap, wait_until
+from _demo_clients import browser_tab_load, wait_until
+from _gc_pauses import standalone_heap
 
 from hqp.demos import build_app
 

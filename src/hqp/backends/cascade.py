@@ -100,9 +100,9 @@ def _damped_start(
     0 moves every joint), which damping the step from ``x`` would keep and
     trade against the level's own rows (a quadruped's feet slipping 11 mm).
     The inequalities held from above still bind the result (the QP path).
+    Called for damped levels only, which have no inequality rows
+    (:func:`level_damping` gives those 0).
     """
-    if level.C is not None:
-        return x, rhs, lam
     x0 = x - Z @ (Z.T @ x)
     rhs0 = level.b - level.A @ x0
     lam0 = level_damping(damping, level, rhs0)

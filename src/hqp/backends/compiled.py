@@ -179,7 +179,7 @@ def _solve_checked(
     n = shape[0][0]
     x = np.empty(n)
     partial = np.empty((len(arrays), n))
-    kernel = (_COLD if warm_start is None else warm_start).kernel(tuple(shape))
+    kernel = _kernel(tuple(shape), warm_start)
     _, methods, solvers, times, failed, minimum_norm, _, _ = kernel.solve(
         arrays,
         damping if type(damping) is float else list(damping),
@@ -209,7 +209,7 @@ def _solve(
     """One call of the kernel of ``shape`` on checked arguments."""
     x = np.empty(n)
     partial = np.empty((len(arrays), n))
-    kernel = (_COLD if warm_start is None else warm_start).kernel(shape)
+    kernel = _kernel(shape, warm_start)
     _, methods, solvers, times, failed, minimum_norm, _, used = kernel.solve(
         arrays,
         lams,
@@ -254,6 +254,11 @@ def _dampings(damping: float | Sequence[float], k: int) -> float | list[float]:
         if not (math.isfinite(value) and value >= 0.0):
             raise InvalidOptionError(f"damping must be finite and >= 0, got {damping!r}")
     return values[0] if scalar else values
+
+
+def _kernel(shape: tuple, warm_start: WarmStart | None) -> _cascade.Kernel:
+    """The kernel of ``shape``: the caller's (its warm starts), or one of the cold pool."""
+    return (_COLD if warm_start is None else warm_start).kernel(shape)
 
 
 @functools.cache
