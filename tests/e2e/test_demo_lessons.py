@@ -201,10 +201,21 @@ def test_the_url_keeps_the_state_the_history_and_plots_download_and_a_slow_loop_
 
     page.get_by_role("button", name="Reset all").click()
     wait_until(lambda: app.scene.stack.names()[1] == ["obstacles"], 10.0, "reset all: order kept")
-    app.set_rate(2000)  # no machine ticks a Python controller at 2 kHz
+    # This machine ticks the planar scene at 2 kHz without a browser: a slow
+    # machine is made by a step that takes 2 ms, so the loop makes <= 500 Hz.
+    step = app._step
+
+    def slow_step(dt):
+        time.sleep(2e-3)
+        return step(dt)
+
+    app._step = slow_step
+    app.set_rate(2000)
     banner = page.locator(".hqp-behind")
     wait_until(lambda: banner.count() and banner.first.is_visible(), 10.0, "no behind banner")
     assert "Loop behind" in banner.first.inner_text() and "real time" in banner.first.inner_text()
+    app.set_rate(100)  # a rate the loop makes: the banner goes
+    wait_until(lambda: banner.count() == 0, 10.0, "the behind banner stayed at 100 Hz")
     assert_no_page_errors(page)
 
 
