@@ -30,7 +30,7 @@ message(STATUS "hqp: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
 
 # The solver itself: optimised for speed (nanobind's default for modules is -Os).
 add_library(hqp_cascade_core STATIC src/cpp/cascade.cpp src/cpp/factor.cpp src/cpp/active_set.cpp
-  src/cpp/small_qr.cpp)
+  src/cpp/small_qr.cpp src/cpp/steps.cpp)
 target_include_directories(hqp_cascade_core PUBLIC src/cpp)
 target_link_libraries(hqp_cascade_core PUBLIC Eigen3::Eigen)
 set_target_properties(hqp_cascade_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

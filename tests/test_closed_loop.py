@@ -258,6 +258,41 @@ def test_the_trust_region_scales_only_the_levels_below_the_disturbed_one():
     np.testing.assert_allclose(guard.velocity(solution, [1.0, 0.5, 0.25]), [1.0, 1.0, 0.75])
 
 
+@pytest.mark.parametrize("n", [3, 7, 35])
+def test_the_compiled_guard_arithmetic_gives_the_numpy_references_velocity_and_damping(n):
+    # The compiled kernel's solutions get hqp._cascade.scaled_steps, the
+    # reference's the numpy code: the same sequence of partial solutions must
+    # give both the same velocities and the same damping factors, tick by tick.
+    from hqp.backends.compiled import KERNEL_SOLVER
+    from hqp.control.guard import PriorityGuard
+
+    rng = np.random.default_rng(n)
+    compiled, reference = (
+        PriorityGuard(max_damping_factor=8.0),
+        PriorityGuard(max_damping_factor=8.0),
+    )
+    direction = rng.standard_normal((4, n))
+    reversals = 0
+    for tick in range(200):
+        # Steps that keep their direction, and now and then reverse it (the
+        # rule doubles μ) or vanish (no direction: μ decays).
+        sign = -1.0 if tick % 7 in (3, 4) else 1.0
+        steps = sign * direction + 0.3 * rng.standard_normal((4, n))
+        steps[2] *= tick % 11 != 5
+        partial = np.cumsum(steps, axis=0)
+        x = partial[-1] + 0.1 * rng.standard_normal(n)
+        scales = [1.0, *np.cumprod(rng.uniform(0.2, 1.0, 3)).tolist()]
+        v_c = compiled.velocity(
+            hqp.Solution(x, (), "hqp", KERNEL_SOLVER, 0.0, 1e-6, (), partial), scales
+        )
+        v_r = reference.velocity(hqp.Solution(x, (), "hqp", "daqp", 0.0, 1e-6, (), partial), scales)
+        np.testing.assert_allclose(v_c, v_r, rtol=0, atol=1e-13 * (1 + np.abs(v_r).max()))
+        assert compiled.damping_factors == reference.damping_factors
+        reversals += max(reference.damping_factors) > 1.0
+    assert reversals > 20  # the rule did act
+    assert np.all(np.array(reference.damping_factors) >= 1.0)
+
+
 # ---------------------------------------------------------------------- 5. damping and safety rows
 def test_damping_never_trades_a_well_posed_limit_level_against_the_step_size():
     # A damper asking for 0.3 m/s along a well-conditioned row, then a posture level.

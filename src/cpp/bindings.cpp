@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "cascade.hpp"
+#include "steps.hpp"
 
 namespace nb = nanobind;
 
@@ -186,6 +187,47 @@ nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bo
                         lambdas);
 }
 
+using In1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using In2 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+
+std::vector<double> scaled_steps(nb::handle partial_obj, nb::handle x_obj,
+                                 const std::vector<double>& scales, nb::handle last_steps,
+                                 std::vector<double> mu, double max_factor, nb::handle steps_obj,
+                                 nb::handle v_obj) {
+  In2 partial;
+  In1 x;
+  Out2 steps;
+  Out1 v;
+  if (!nb::try_cast(partial_obj, partial, false) || !nb::try_cast(x_obj, x, false) ||
+      !nb::try_cast(steps_obj, steps, false) || !nb::try_cast(v_obj, v, false)) {
+    throw nb::type_error(
+        "scaled_steps: partial, x, steps and v must be C-contiguous float64 arrays "
+        "(steps and v writable)");
+  }
+  const size_t L = partial.shape(0), n = partial.shape(1);
+  if (L == 0 || x.shape(0) != n || scales.size() != L || mu.size() != L ||
+      steps.shape(0) != L || steps.shape(1) != n || v.shape(0) != n) {
+    throw nb::value_error(
+        "scaled_steps: partial (L, n) with L >= 1, x (n,), scales and mu of L numbers, "
+        "steps (L, n) and v (n,) expected");
+  }
+  const Eigen::Index rows = Eigen::Index(L), cols = Eigen::Index(n);
+  hqp::RowMatrix last;
+  const hqp::RowMatrix* last_ptr = nullptr;
+  In2 last_array;
+  if (!last_steps.is_none() && nb::try_cast(last_steps, last_array, false) &&
+      last_array.shape(0) == L && last_array.shape(1) == n) {
+    last = Eigen::Map<const hqp::RowMatrix>(last_array.data(), rows, cols);
+    last_ptr = &last;
+  }
+  Eigen::Map<hqp::RowMatrix> steps_map(steps.data(), rows, cols);
+  Eigen::Map<Eigen::VectorXd> v_map(v.data(), cols);
+  hqp::scaled_steps(Eigen::Map<const hqp::RowMatrix>(partial.data(), rows, cols),
+                    Eigen::Map<const Eigen::VectorXd>(x.data(), cols), scales, last_ptr, mu,
+                    max_factor, steps_map, v_map);
+  return mu;
+}
+
 }  // namespace
 
 NB_MODULE(_cascade, m) {
@@ -217,6 +259,15 @@ NB_MODULE(_cascade, m) {
            "the kernel fails on, posed as hqp.backends.cascade poses it to qpsolvers.\n"
            "max_qp_iterations < 0 is automatic; the GIL is released while solving.")
       .def("reset", &hqp::Cascade::reset_warm_start, "Forget the warm-start active sets.");
+
+  m.def("scaled_steps", &scaled_steps, nb::arg("partial"), nb::arg("x"), nb::arg("scales"),
+        nb::arg("last_steps").none(), nb::arg("mu"), nb::arg("max_factor"), nb::arg("steps"),
+        nb::arg("v"),
+        "The priority guard's velocity from the cascade's partial solutions (steps.hpp;\n"
+        "hqp.control.guard.PriorityGuard.velocity is the numpy reference).\n\n"
+        "Writes each level's step into steps and v = sum_k s_k steps_k + s_last (x - partial_last)\n"
+        "into v; returns the damping factors mu after the reversal rule (unchanged when\n"
+        "last_steps is None or of another shape).");
 
   m.attr("KERNEL_SOLVER") = "hqp-kernel";
 }

@@ -78,9 +78,20 @@ class Solution:
             and those above are solved (before the minimum-norm finish), so
             ``partial[k] − partial[k − 1]`` is level k's own step in the freedom
             the levels above left. Empty for the projector backends.
+        partial_array: The same rows as one (levels, n) array (read-only;
+            (0, n) for the projector backends).
     """
 
-    __slots__ = ("_levels", "backend", "notes", "partial", "solve_time", "solver", "tolerance", "x")
+    __slots__ = (
+        "_levels",
+        "_partial",
+        "backend",
+        "notes",
+        "solve_time",
+        "solver",
+        "tolerance",
+        "x",
+    )
 
     def __init__(
         self,
@@ -91,7 +102,7 @@ class Solution:
         solve_time: float,
         tolerance: float,
         notes: tuple[str, ...] = (),
-        partial: tuple[np.ndarray, ...] = (),
+        partial: tuple[np.ndarray, ...] | np.ndarray = (),
     ) -> None:
         self.x = x
         self._levels = levels
@@ -100,7 +111,21 @@ class Solution:
         self.solve_time = solve_time
         self.tolerance = tolerance
         self.notes = notes
-        self.partial = partial
+        # One (levels, n) array: the compiled kernel writes it so, and the
+        # priority guard reads it so; `partial` gives its rows.
+        rows = partial if isinstance(partial, np.ndarray) else np.array(partial, dtype=float)
+        self._partial = rows.reshape(-1, x.shape[0]) if rows.size == 0 else rows
+        self._partial.setflags(write=False)
+
+    @property
+    def partial(self) -> tuple[np.ndarray, ...]:
+        """Per level, the solution once that level and those above are solved (see the class)."""
+        return tuple(self._partial)
+
+    @property
+    def partial_array(self) -> np.ndarray:
+        """:attr:`partial` as one read-only (levels, n) array."""
+        return self._partial
 
     @property
     def levels(self) -> tuple[LevelResult, ...]:

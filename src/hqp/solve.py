@@ -185,7 +185,7 @@ def solve(
             _results, levels, x, tolerance, "best_effort", methods, solvers, times, None, failed
         )
         return Solution(
-            x, results, backend, qp_solver, elapsed, tolerance, tuple(notes), tuple(partial)
+            x, results, backend, qp_solver, elapsed, tolerance, tuple(notes), partial
         )
 
     method = _projector_method(backend, levels, damping, priority_weights, alpha, phi)

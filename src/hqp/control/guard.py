@@ -49,10 +49,25 @@ from numpy.typing import NDArray
 
 from hqp.robots import RobotState
 from hqp.solution import Solution
+from hqp.solve import compiled_kernel_available
 from hqp.tasks import Objective, Task
 from hqp.tasks.stack import Levels
 
 __all__ = ["PriorityGuard"]
+
+_KERNEL_SOLVER: str | None = None
+
+
+def _kernel_solver() -> str:
+    """The ``Solution.solver`` of the compiled kernel's solutions ("" when it is not built)."""
+    global _KERNEL_SOLVER
+    if _KERNEL_SOLVER is None:
+        _KERNEL_SOLVER = ""
+        if compiled_kernel_available():
+            from hqp.backends.compiled import KERNEL_SOLVER
+
+            _KERNEL_SOLVER = KERNEL_SOLVER
+    return _KERNEL_SOLVER
 
 
 class PriorityGuard:
@@ -144,15 +159,38 @@ class PriorityGuard:
         """``Σ_k s_k Δ_k`` from the cascade's partial solutions (the finish scaled as the last).
 
         Also updates each level's damping factor from the direction of its own step.
+        A solution of the compiled kernel gets the compiled arithmetic
+        (``hqp._cascade.scaled_steps``), the numpy reference's gets this numpy
+        code; the two agree to round-off (``tests/test_guard.py``).
         """
-        if not solution.partial:
+        partial = solution.partial_array
+        if not partial.shape[0]:
             return solution.x
-        partial = np.array(solution.partial)
+        if solution.solver == _kernel_solver():
+            return self._velocity_compiled(solution.x, partial, scales)
         steps = partial.copy()
         steps[1:] -= partial[:-1]  # Δ_k = x_k − x_{k−1}
         v = np.array(scales) @ steps
         v += scales[-1] * (solution.x - partial[-1])
         self._adapt_damping(steps)
+        return v
+
+    def _velocity_compiled(
+        self, x: NDArray[np.float64], partial: NDArray[np.float64], scales: list[float]
+    ) -> NDArray[np.float64]:
+        """:meth:`velocity` in one call of the compiled kernel's ``scaled_steps``."""
+        from hqp import _cascade  # the solution came from it: it is built
+
+        levels = partial.shape[0]
+        if len(self._mu) < levels:
+            self._mu += [1.0] * (levels - len(self._mu))
+        steps = np.empty_like(partial)
+        v = np.empty_like(x)
+        mu = _cascade.scaled_steps(
+            partial, x, scales, self._steps, self._mu[:levels], self.max_damping_factor, steps, v
+        )
+        self._mu[:levels] = mu
+        self._steps, self._steps_sq = steps, None
         return v
 
     def _adapt_damping(self, steps: NDArray[np.float64]) -> None:
@@ -163,7 +201,7 @@ class PriorityGuard:
         self._steps, self._steps_sq = steps, sq
         if len(self._mu) < len(steps):
             self._mu += [1.0] * (len(steps) - len(self._mu))
-        if last is None or last.shape != steps.shape:
+        if last is None or last_sq is None or last.shape != steps.shape:
             return
         dots = (steps * last).sum(axis=1).tolist()
         mu = self._mu
@@ -187,8 +225,9 @@ class PriorityGuard:
     ) -> None:
         """Keep each goal task's Jacobian and the lower levels' share of ``v`` for the next tick."""
         self._predicted = {}
-        if solution is None or not solution.partial:
+        if solution is None or not solution.partial_array.shape[0]:
             return
+        partial = solution.partial_array
         for j, level in enumerate(order):
             lower = None  # v − x_j, computed for levels holding a goal task only
             for task in level:
@@ -196,7 +235,7 @@ class PriorityGuard:
                 if obj is None or not isinstance(task, Task) or task.kind != "goal":
                     continue
                 if lower is None:
-                    lower = v - solution.partial[j]
+                    lower = v - partial[j]
                 if obj.error is not None:
                     e = obj.error
                 else:
