@@ -262,7 +262,9 @@ def humanoid_scene(label: str, *, kernel: str) -> Scene:
     def error() -> float:
         return float(np.linalg.norm(r.state(box["q"]).position(r.hand_frames[0]) - box["target"]))
 
-    return Scene(label, prepare, step, error)
+    scene = Scene(label, prepare, step, error)
+    scene.q = lambda: box["q"]  # type: ignore[attr-defined]
+    return scene
 
 
 def chain_scene(label: str, *, kernel: str, n: int = 100) -> Scene:

@@ -649,6 +649,109 @@ def test_a_closed_loop_run_twice_in_one_process_repeats_to_the_last_bit():
     assert np.array_equal(run(1000)[0], first)  # the same one, reset
 
 
+def _each_solve_against_the_reference(monkeypatch):
+    """Repeat every compiled solve of the controllers with the numpy reference (DAQP).
+
+    Returns the list the largest |x_compiled − x_reference| of each solve goes to.
+    """
+    import hqp.control.controller as controller
+
+    solve, gaps = controller.solve, []
+
+    def both(levels, backend="hqp", **options):
+        solution = solve(levels, backend, **options)
+        options.pop("warm_start", None)
+        reference = solve(levels, backend, **{**options, "kernel": "python", "solver": "daqp"})
+        gaps.append(float(np.abs(solution.x - reference.x).max()))
+        return solution
+
+    monkeypatch.setattr(controller, "solve", both)
+    return gaps
+
+
+def _moving_shapes_loop(r: robots.Robot, ticks: int) -> None:
+    """Limits with acceleration and gain / a sphere, a box and a capsule circling the
+    hand, spinning / the hand's pose on a circle / posture."""
+    state = r.state(r.q0)
+    home = state.placement(r.ee_frame)
+    p = home.translation
+    obstacles = [
+        robots.Sphere(0.06, position=p + np.array([0.25, 0.0, 0.0])),
+        robots.Box([0.08, 0.1, 0.06], position=p + np.array([0.0, 0.3, 0.1])),
+        robots.Capsule(0.04, 0.2, position=p + np.array([0.0, -0.25, 0.0])),
+    ]
+    ee = T.FrameTask(r.ee_frame, home, gain=5.0, name="ee")
+    stack = T.Stack([
+        T.JointLimit(r, acceleration=20.0, gain=10.0),
+        T.ObstacleLimit(obstacles, d_safe=0.03, d_influence=0.2),
+        ee,
+        T.PostureTask(r, r.q0, gain=0.5),
+    ])  # fmt: skip
+    ctrl = control.Controller(r, stack, dt=DT)
+    q = r.q0
+    for k in range(ticks):
+        t = k * DT
+        for i, ob in enumerate(obstacles):
+            a = t + 2 * i
+            centre = p + 0.2 * np.array([math.cos(a), math.sin(a), 0.1 * math.sin(3 * t)])
+            ob.set_pose(
+                pin.SE3(pin.exp3(np.array([0.0, 0.0, t])), centre),
+                velocity=0.2 * np.array([-math.sin(a), math.cos(a), 0.3 * math.cos(3 * t)]),
+                angular_velocity=[0.0, 0.0, 1.0],
+            )
+        ee.set_target(pin.SE3(home.rotation, p + 0.1 * np.array([math.sin(t), 0, math.cos(t) - 1])))
+        step = ctrl.step(q)
+        assert step.fault is None
+        q = step.q
+
+
+@pytest.mark.parametrize("name", ["ur5", "kinova", "xarm7"])
+def test_the_compiled_kernel_gives_the_references_velocity_on_every_tick_of_moving_obstacles(
+    name, monkeypatch
+):
+    gaps = _each_solve_against_the_reference(monkeypatch)
+    _moving_shapes_loop(robot(name), 250)
+    assert len(gaps) == 250
+    assert max(gaps) < 1e-7
+
+
+def test_the_compiled_kernel_gives_the_references_velocity_with_balls_inside_the_arm(monkeypatch):
+    # The benchmark's Panda: three balls start inside the arm's safety distance, one
+    # above the first link, whose distance joint 1 moves by 1e-10 to 1e-6 m/rad.
+    # That row, violated, made the obstacle level's exact step depend on the QP
+    # solver's tolerance: 381 of 400 ticks differed by more than 1e-6 (up to
+    # 1.96 rad/s), and DAQP, quadprog and ProxQP disagreed among themselves.
+    gaps = _each_solve_against_the_reference(monkeypatch)
+    r = robot("panda")
+    state = r.state(r.q0)
+    offset = np.array([0.12, 0.0, 0.05])
+    balls = [
+        robots.Sphere(0.05, position=state.geometry_placement(g).translation + offset)
+        for g in ("panda_link3_0", "panda_link5_0", "panda_link7_0")
+    ]
+    home = state.placement(r.ee_frame)
+    ee = T.FrameTask(r.ee_frame, home, gain=5.0, name="ee")
+    stack = T.Stack([
+        T.JointLimit(r),
+        T.ObstacleLimit(balls, d_safe=0.03, d_influence=0.2),
+        ee,
+        T.PostureTask(r, r.q0, gain=0.5),
+    ])  # fmt: skip
+    ctrl = control.Controller(r, stack, dt=DT)
+    q, smallest = r.q0, math.inf
+    for k in range(300):
+        a = 2 * math.pi * k / 200
+        ee.set_target(
+            pin.SE3(
+                home.rotation, home.translation + 0.1 * np.array([0, math.cos(a) - 1, math.sin(a)])
+            )
+        )
+        step = ctrl.step(q)
+        q, smallest = step.q, min(smallest, step.min_distance)
+    assert max(gaps) < 1e-7
+    assert smallest < 0.03  # the balls were inside d_safe: the obstacle level was violated
+
+
 def test_a_priority_switch_is_blended_with_the_same_previous_velocity_for_both_orders():
     r = robot("panda")
     tgt = r.state(r.q0).placement(r.ee_frame)

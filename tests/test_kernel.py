@@ -360,6 +360,62 @@ def test_both_kernels_take_the_same_step_on_a_talos_obstacle_level_with_many_exa
     assert compiled.levels[2].status == "satisfied"  # feet and CoM held exactly
 
 
+def _saved_levels(name):
+    data = np.load(Path(__file__).parent / "data" / name)
+    levels, k = [], 0
+    while f"{k}_name" in data:
+        rows = {
+            f: data[f"{k}_{f}"] for f in ("A", "b", "C", "lower", "upper") if f"{k}_{f}" in data
+        }
+        levels.append(hqp.Level(name=str(data[f"{k}_name"]), **rows))
+        k += 1
+    return levels, tuple(float(v) for v in data["damping"])
+
+
+@pytest.mark.parametrize("solver", ["daqp", "quadprog", "proxqp"])
+def test_an_inequality_row_of_round_off_size_is_a_row_of_zeros_for_every_qp_solver(solver):
+    # A collision row the joints do not move (6e-10 m/rad), violated: the exact
+    # level pushed x along it as far as the QP's tolerance let it, then held
+    # that value, so the task below lost x₀ at a point each solver chose
+    # (DAQP 0.0992, ProxQP 1.4e-5, the task asking 0.5). It is now a row of zeros.
+    C = np.array([[6e-10, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    levels = [
+        hqp.Level(C=C, lower=[0.003, -1.0, -1.0, -1.0], upper=[np.inf, 1.0, 1.0, 1.0]),
+        hqp.Level(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]]), [0.5, 0.2], name="task"),
+        hqp.Level(np.eye(3), np.zeros(3), name="posture"),
+    ]
+    for solution in (
+        hqp.solve(levels, kernel="python", solver=solver),
+        hqp.solve(levels, kernel="compiled"),
+    ):
+        np.testing.assert_allclose(solution.x, [0.5, 0.1, 0.1], rtol=0, atol=1e-9)
+        assert solution.levels[0].violation == pytest.approx(0.003)  # still reported
+        assert solution.level("task").status == "satisfied"
+
+
+@pytest.mark.parametrize("solver", ["daqp", "quadprog", "proxqp"])
+def test_a_weak_collision_row_is_held_where_it_is_and_both_kernels_agree(solver):
+    # A Panda tick (limits / 3 balls / pose / posture, damped; the levels in
+    # tests/data/panda_weak_row_tick.npz): a ball inside the first link's safety
+    # distance, whose distance joint 1 moves by 1.9e-7 m/rad, asks 3.2e-3 m/s,
+    # a step of 17 000 rad/s. The exact step ran joint 1 into its limit (2.175
+    # rad/s) for 4e-7 m/s, the QP solver's tolerance deciding where along it,
+    # and the pose task behind lost that joint (residual 1.81). The row is now
+    # held at its value where the levels above left it: never worse, and the
+    # freedom stays with the levels below.
+    levels, damping = _saved_levels("panda_weak_row_tick.npz")
+    weak = levels[1].C[1]
+    assert 1e-7 < np.linalg.norm(weak) < 1e-6
+    assert levels[1].lower[1] > 3e-3
+    compiled = hqp.solve(levels, damping=damping, kernel="compiled")
+    reference = hqp.solve(levels, damping=damping, kernel="python", solver=solver)
+    np.testing.assert_allclose(compiled.x, reference.x, rtol=0, atol=1e-9)
+    for solution in (compiled, reference):
+        assert weak @ solution.x >= -1e-15  # its value at x = 0, where the limits left it
+        assert abs(solution.x[0]) < 0.01  # joint 1 not run into its limit
+        assert np.linalg.norm(levels[2].A @ solution.x - levels[2].b) < 1.3
+
+
 def test_the_same_levels_give_the_same_x_to_the_last_bit_whatever_was_solved_before():
     a = _robot_like(35, 1, tasks=[6, 6], half_spaces=5)
     b = _robot_like(35, 2, tasks=[6, 6], half_spaces=5)

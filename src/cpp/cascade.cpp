@@ -325,6 +325,69 @@ void Cascade::reset_warm_start() {
   final_.warm_keys.clear();
 }
 
+const LevelInput& Cascade::limit_level(const LevelInput& level, LevelWork& w, bool relax) {
+  if (!level.C) return level;
+  const auto& C = *level.C;
+  const auto& lower = *level.lower;
+  const auto& upper = *level.upper;
+  const Index p = C.rows();
+  const double floor = NEGLIGIBLE_ROW_NORM * NEGLIGIBLE_ROW_NORM;
+  const double trust = options_->step_trust;
+  // Per row: 0 dropped (negligible), 1 kept, 2 kept with its violated bound
+  // relaxed to its value at x (hopeless within a trusted step).
+  std::vector<char>& keep = flags_;
+  keep.assign(static_cast<size_t>(p), 1);
+  Index kept = 0, relaxed = 0;
+  for (Index i = 0; i < p; ++i) {
+    const double full = C.row(i).squaredNorm();
+    if (!(full > floor)) {
+      keep[size_t(i)] = 0;
+      continue;
+    }
+    ++kept;
+    if (!relax) continue;
+    const double value = C.row(i).dot(x_);
+    const double viol = std::max(lower[i] - value, 0.0) + std::max(value - upper[i], 0.0);
+    if (!(viol > VIOLATED_ROW_TOL)) continue;
+    const double free = Z_identity_ ? full : (C.row(i) * Z_).squaredNorm();
+    const double ratio = options_->spanned_ratio;  // spanned rows: the trusted step's
+    if (viol * viol > trust * trust * free && free >= ratio * ratio * full) {
+      keep[size_t(i)] = 2;
+      ++relaxed;
+    }
+  }
+  if (kept == p && relaxed == 0) return level;
+  w.kept_C.resize(kept, C.cols());
+  w.kept_lower.resize(kept);
+  w.kept_upper.resize(kept);
+  for (Index i = 0, j = 0; i < p; ++i) {
+    if (keep[size_t(i)] == 0) continue;
+    w.kept_C.row(j) = C.row(i);
+    w.kept_lower[j] = lower[i];
+    w.kept_upper[j] = upper[i];
+    if (keep[size_t(i)] == 2) {  // relaxed to its value, as a unit row
+      const double value = C.row(i).dot(x_);
+      const double scale = 1.0 / C.row(i).norm();
+      w.kept_C.row(j) *= scale;
+      w.kept_lower[j] = std::min(lower[i], value) * scale;
+      w.kept_upper[j] = std::max(upper[i], value) * scale;
+    }
+    ++j;
+  }
+  w.kept = std::make_unique<LevelInput>();  // rare: a fresh one each time
+  LevelInput& out = *w.kept;
+  if (level.A) {
+    out.A.emplace(*level.A);
+    out.b.emplace(*level.b);
+  }
+  // Column-major copies: inner stride 1, outer stride the number of rows.
+  out.C.emplace(w.kept_C.data(), kept, C.cols(),
+                Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>(kept, 1));
+  out.lower.emplace(w.kept_lower.data(), kept, Eigen::InnerStride<Eigen::Dynamic>(1));
+  out.upper.emplace(w.kept_upper.data(), kept, Eigen::InnerStride<Eigen::Dynamic>(1));
+  return out;
+}
+
 Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& options,
                       const Fallback& fallback) {
   std::lock_guard<std::mutex> lock(mutex_);
@@ -358,9 +421,10 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
 
   for (size_t k = 0; k < levels.size(); ++k) {
     const auto t0 = std::chrono::steady_clock::now();
-    const LevelInput& level = levels[k];
     LevelWork& w = work_[k];
     const Index r = Z_.cols();
+    // cascade._without_negligible_rows, then (damped) _hopeless_rows_relaxed.
+    const LevelInput& level = limit_level(levels[k], w, r > 0 && options.damping[k] > 0.0);
     if (r == 0) {
       result.methods.push_back(Method::None);
       result.solvers.emplace_back();

@@ -23,6 +23,7 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -39,6 +40,8 @@ constexpr double VIOLATED_ROW_TOL = 1e-6;
 constexpr double FEASIBILITY_TOL = 1e-12;
 constexpr double PARALLEL_TOL = 1e-12;
 constexpr double PINNED_WIDTH = 1e-9;
+// cascade.NEGLIGIBLE_ROW_NORM = VIOLATED_ROW_TOL / STEP_TRUST (STEP_TRUST = 10).
+constexpr double NEGLIGIBLE_ROW_NORM = 1e-7;
 constexpr double PROXIMAL_WEIGHT = 1e-4;
 constexpr double PROXIMAL_SHRINK = 0.1;
 constexpr double PROXIMAL_WEIGHT_MIN = 1e-9;
@@ -165,6 +168,10 @@ struct LevelWork {
   Eigen::VectorXd x_above, Ztx, rhs_above;  // the damped start (cascade._damped_start)
   std::vector<int> warm, lookup;
   DualActiveSetQP qp;
+  // The level as limit_level() rewrote it (negligible rows out, hopeless ones relaxed).
+  Eigen::MatrixXd kept_C;
+  Eigen::VectorXd kept_lower, kept_upper;
+  std::unique_ptr<LevelInput> kept;  // a pointer: LevelInput's Maps cannot be assigned
 };
 
 class Cascade {
@@ -190,6 +197,11 @@ class Cascade {
   bool binding_rows_spanned(const LevelInput& level, LevelWork& w);
   // cascade.level_damping: λ_k of an equality level's step.
   double level_damping(double lam, const LevelInput& level, const LevelWork& w) const;
+  // `level`, or w.kept: without the rows of norm ≤ NEGLIGIBLE_ROW_NORM
+  // (cascade._without_negligible_rows; an empty C when none is left) and, if
+  // `relax`, with the bounds of its hopeless rows relaxed to their values at x
+  // (cascade._hopeless_rows_relaxed).
+  const LevelInput& limit_level(const LevelInput& level, LevelWork& w, bool relax);
   // Z ← Z N (N: an orthonormal null-space basis in the current z coordinates).
   template <class Basis>
   void update_basis(const Basis& N);

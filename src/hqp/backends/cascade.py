@@ -62,6 +62,13 @@ STEP_RATIO = 4.0
 #: by them: meeting it exactly takes ~1/SPANNED_RATIO of the speed it would
 #: alone, against the higher levels' wishes.
 SPANNED_RATIO = 0.1
+#: An inequality row of smaller norm changes its value by less than
+#: :data:`VIOLATED_ROW_TOL` over any step up to :data:`STEP_TRUST`: the level
+#: takes it for a row of zeros (a collision pair whose distance the joints do
+#: not move, 6e-10 m/rad on a Panda's first link). Left in, a QP solver's
+#: tolerance alone would decide where x ends along it, and holding it would
+#: pin that arbitrary value for every level below.
+NEGLIGIBLE_ROW_NORM = VIOLATED_ROW_TOL / STEP_TRUST
 #: ρ of the error-dependent damping (in the rows' rate units, m/s or rad/s):
 #: a level asking for ``||r||`` gets ``λ_k = λ ||r|| / sqrt(||r||² + ρ²)``.
 DAMPING_SCALE = 0.05
@@ -109,6 +116,70 @@ def _damped_start(
     if lam0 == 0.0:
         return x, rhs, lam
     return x0, rhs0, lam0
+
+
+def _without_negligible_rows(level: Level) -> Level:
+    """``level`` without its inequality rows of norm ≤ :data:`NEGLIGIBLE_ROW_NORM`.
+
+    The level is the same object when it has none. A level that loses all
+    its inequality rows keeps an empty ``C`` (0, n): it stays a limit level
+    (:func:`level_damping`). Its results are still measured on every row.
+    """
+    C = level.C
+    if C is None:
+        return level
+    keep = np.einsum("ij,ij->i", C, C) > NEGLIGIBLE_ROW_NORM * NEGLIGIBLE_ROW_NORM
+    if keep.all():
+        return level
+    return Level.from_rows(
+        level.A, level.b, C[keep], level.lower[keep], level.upper[keep], name=level.name
+    )
+
+
+def _hopeless_rows_relaxed(level: Level, x: np.ndarray, Z: np.ndarray) -> Level:
+    """``level`` with each weak row it cannot meet within a trusted step held where it is.
+
+    A row violated at ``x`` (the point the levels above reached) by more than
+    :data:`STEP_TRUST` times its norm in the freedom left, ``viol_i > STEP_TRUST
+    ||C_i Z||``, needs a step longer than any trusted one to be met. When it is
+    not nearly spanned by the levels above (those rows take the damped step of
+    :func:`_trusted_step`), the row itself is weak: a collision pair whose
+    distance the free joints barely move (a Panda's first link under a ball,
+    1e-7 to 1e-6 m/rad). The exact step would run those joints into their
+    limits for micrometres per second, and where it ends along them the QP
+    solver's tolerance decides (the kernels differed by 2 rad/s there).
+    Such a row's violated bound is relaxed to its value at ``x``, as a unit
+    row: this level and those below may reduce its violation, never make it
+    worse, and they keep the freedom it would have taken. Damped cascades
+    only (λ > 0); results are still measured on the rows given. The same
+    object when no row is relaxed.
+    """
+    values = level.C @ x
+    viol = row_violation(values, level.lower, level.upper)
+    violated = np.flatnonzero(viol > VIOLATED_ROW_TOL)
+    if not violated.size:
+        return level
+    rows = level.C[violated]
+    RZ = rows @ Z
+    kept = np.einsum("ij,ij->i", RZ, RZ)
+    full = np.einsum("ij,ij->i", rows, rows)
+    # Rows nearly spanned above are the trusted step's (its damped step).
+    weak = (viol[violated] ** 2 > STEP_TRUST * STEP_TRUST * kept) & (
+        kept >= SPANNED_RATIO * SPANNED_RATIO * full
+    )
+    rows = violated[weak]
+    if not rows.size:
+        return level
+    C, lower, upper = level.C.copy(), level.lower.copy(), level.upper.copy()
+    lower[rows] = np.minimum(lower[rows], values[rows])
+    upper[rows] = np.maximum(upper[rows], values[rows])
+    # As unit rows: the same set, and tolerances that do not depend on how
+    # weak the row is (its values are ~1e-7 of the step's).
+    scale = 1.0 / np.sqrt(np.einsum("ij,ij->i", C[rows], C[rows]))
+    C[rows] *= scale[:, None]
+    lower[rows] *= scale
+    upper[rows] *= scale
+    return Level.from_rows(level.A, level.b, C, lower, upper, name=level.name)
 
 
 def _project(rows: np.ndarray, Z: np.ndarray) -> np.ndarray:
@@ -277,6 +348,7 @@ def solve_cascade(
 
     for k, level in enumerate(levels):
         t0 = time.perf_counter()
+        level = _without_negligible_rows(level)
         r = Z.shape[1]
         if r == 0:
             result.methods.append("none")
@@ -286,6 +358,8 @@ def solve_cascade(
             result.times.append(time.perf_counter() - t0)
             continue
 
+        if lams[k] > 0.0 and level.C is not None:
+            level = _hopeless_rows_relaxed(level, x, Z)
         M = _project(level.A, Z) if level.A is not None else np.zeros((0, r))
         rhs = level.b - level.A @ x if level.A is not None else np.zeros(0)
         x_above = x  # the point the levels above reached (kept if this level fails)
