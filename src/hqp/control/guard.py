@@ -92,7 +92,10 @@ class PriorityGuard:
         self._mu: list[float] = []
         self._steps: NDArray[np.float64] | None = None  # (levels, n): last tick's Δ_k
         self._steps_sq: list[float] | None = None  # (levels,): their ||Δ_k||²
-        self._predicted: dict[str, tuple[NDArray[np.float64], NDArray[np.float64], float]] = {}
+        # Per goal task: (its level, J, the lower levels' share r of v, the drift allowed).
+        self._predicted: dict[str, tuple[int, NDArray[np.float64], NDArray[np.float64], float]]
+        self._predicted = {}
+        self._goals: list[tuple[int, Task]] = []  # the order's goal tasks and their levels
         self._order: Levels | None = None
 
     def reset(self) -> None:
@@ -102,6 +105,7 @@ class PriorityGuard:
         self._steps = None
         self._steps_sq = None
         self._predicted = {}
+        self._goals = []
         self._order = None
 
     @property
@@ -126,33 +130,32 @@ class PriorityGuard:
             self._mu = [1.0] * len(order)
             self._steps = self._steps_sq = None
             self._predicted = {}
-        for j, level in enumerate(order):
-            disturbed = False
-            checked = False
-            for task in level:
-                last = self._predicted.get(task.name)
-                obj = objectives.get(task.name)
-                if last is None or obj is None or not isinstance(task, Task):
-                    continue
-                J_last, lower, allowed = last
-                if J_last.shape != obj.A.shape:
-                    continue
-                checked = True
-                # The second-order drift the lower levels' share of the step caused:
-                # ½ dt (J(q⁺) − J(q)) r, the change of the Jacobian along the
-                # motion applied to the lower levels' part r of the velocity.
-                change = (obj.A - J_last) @ lower
-                drift = 0.5 * dt * math.sqrt(float(change @ change))
-                if drift > allowed:
-                    disturbed = True
-            if not checked:
+            # The goal tasks and their levels: what record() keeps, once per order.
+            self._goals = [
+                (j, task)
+                for j, level in enumerate(order)
+                for task in level
+                if isinstance(task, Task) and task.kind == "goal"
+            ]
+        disturbed: dict[int, bool] = {}  # level → whether a goal task of it was disturbed
+        for name, (j, J_last, lower, allowed) in self._predicted.items():
+            obj = objectives.get(name)
+            if obj is None or J_last.shape != obj.A.shape:
                 continue
-            b = self._beta[j]
-            self._beta[j] = 0.5 * b if disturbed else min(1.0, 1.5 * b + 0.05)
+            # The second-order drift the lower levels' share of the step caused:
+            # ½ dt (J(q⁺) − J(q)) r, the change of the Jacobian along the
+            # motion applied to the lower levels' part r of the velocity.
+            change = (obj.A - J_last) @ lower
+            drift = 0.5 * dt * math.sqrt(float(change @ change))
+            disturbed[j] = disturbed.get(j, False) or drift > allowed
+        beta = self._beta
+        for j, hit in disturbed.items():
+            b = beta[j]
+            beta[j] = 0.5 * b if hit else min(1.0, 1.5 * b + 0.05)
         out, s = [], 1.0
-        for j in range(len(order)):
+        for b in beta:
             out.append(s)
-            s *= self._beta[j]
+            s *= b
         return out
 
     def velocity(self, solution: Solution, scales: list[float]) -> NDArray[np.float64]:
@@ -225,23 +228,23 @@ class PriorityGuard:
     ) -> None:
         """Keep each goal task's Jacobian and the lower levels' share of ``v`` for the next tick."""
         self._predicted = {}
-        if solution is None or not solution.partial_array.shape[0]:
+        if solution is None or not solution.partial_array.shape[0] or order is not self._order:
             return
         partial = solution.partial_array
-        for j, level in enumerate(order):
-            lower = None  # v − x_j, computed for levels holding a goal task only
-            for task in level:
-                obj = objectives.get(task.name)
-                if obj is None or not isinstance(task, Task) or task.kind != "goal":
-                    continue
-                if lower is None:
-                    lower = v - partial[j]
-                if obj.error is not None:
-                    e = obj.error
-                else:
-                    xd = task.feedforward(state)
-                    e = (obj.b - (0.0 if xd is None else xd)) / task.gain
-                norm = math.sqrt(float(e @ e))
-                # Below the floor a goal counts as met, whatever moves below it.
-                allowed = math.inf if norm <= self.floor else self.share * task.gain * dt * norm
-                self._predicted[task.name] = (obj.A, lower, allowed)
+        lower = None  # v − x_j, computed once per level holding a goal task
+        last_j = -1
+        for j, task in self._goals:
+            obj = objectives.get(task.name)
+            if obj is None:
+                continue
+            if j != last_j:
+                lower, last_j = v - partial[j], j
+            if obj.error is not None:
+                e = obj.error
+            else:
+                xd = task.feedforward(state)
+                e = (obj.b - (0.0 if xd is None else xd)) / task.gain
+            norm = math.sqrt(float(e @ e))
+            # Below the floor a goal counts as met, whatever moves below it.
+            allowed = math.inf if norm <= self.floor else self.share * task.gain * dt * norm
+            self._predicted[task.name] = (j, obj.A, lower, allowed)
