@@ -331,9 +331,13 @@ def solve_cascade(
             spanned by the levels above (:data:`SPANNED_RATIO`, an
             algorithmic singularity): then the damped step is taken (a limit
             the levels above leave room for is never traded against the step
-            size). Every level still
+            size). A violated limit row too weak to be met within a step of
+            :data:`STEP_TRUST` is held where the levels above left it
+            (:func:`_hopeless_rows_relaxed`). Every level still
             holds what it reached, so priorities stay strict; λ = 0 (default)
-            is the exact lexicographic optimum. A sequence gives one λ per level.
+            is the exact lexicographic optimum (but for rows of round-off norm,
+            :func:`_without_negligible_rows`, at every λ). A sequence gives one
+            λ per level.
         phi_dot: ``φ̇`` (n,), the lecture's homogeneous term: among the
             lexicographic optima, the one nearest ``φ̇`` is returned (the
             freedom left after every level moves towards it, ``Z Zᵀ φ̇``);
