@@ -124,6 +124,25 @@ def test_obstacle_rows_match_finite_differences_of_the_distances(name):
     assert checked >= 3
 
 
+def test_a_collision_limits_report_after_its_rows_is_what_it_measures_alone():
+    # The report of a tick reads the smallest distance its constraint() found on
+    # that state; another state, or a change of d_influence, measures again.
+    r = robot("panda")
+    state = r.state(r.q0)
+    ball = robots.Sphere(0.05, position=state.geometry_placement("panda_link5_0").translation)
+    limit = T.ObstacleLimit([ball], d_safe=0.03, d_influence=0.3)
+    alone = limit.measure(state)
+    limit.constraint(T.Tick(state, 0.01, None))
+    assert limit.measure(state) == alone and alone.min_distance < 0.0 < alone.error
+    limit.set_distances(d_safe=0.03, d_influence=0.31)
+    assert limit.measure(state) == alone  # the same closest pair, measured again
+    q = r.integrate(r.q0, np.full(7, 0.3))
+    moved = r.state(q)
+    assert limit.measure(moved) == T.ObstacleLimit([ball], d_safe=0.03, d_influence=0.31).measure(
+        moved
+    )
+
+
 def test_self_collision_rows_match_finite_differences_on_the_dual_panda():
     r = robot("dual_panda", spacing=0.6)
     rng = np.random.default_rng(102)

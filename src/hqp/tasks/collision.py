@@ -23,6 +23,7 @@ row below carries the term ``n_oᵀ v_o`` (the lecture's ``ẋ_o``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -71,6 +72,9 @@ class CollisionLimit(Limit):
     def __init__(self, *, d_safe: float, d_influence: float, gain: float, name: str) -> None:
         super().__init__(name=name)
         self.gain = positive(gain, f"limit {name!r}: gain (m/s)")
+        # (state, smallest distance) of the last constraint(): the report of
+        # the same tick reads it instead of the state's memo again.
+        self._last_min: tuple[RobotState, float] | None = None
         self.set_distances(d_safe=d_safe, d_influence=d_influence)
 
     def set_distances(self, *, d_safe: float, d_influence: float) -> None:
@@ -78,6 +82,7 @@ class CollisionLimit(Limit):
         self.d_safe, self.d_influence = _check_distances(
             d_safe, d_influence, f"limit {self.name!r}"
         )
+        self._last_min = None  # the pairs watched change with d_influence
         self.buffer = min(self.BUFFER, 0.5 * (self.d_influence - self.d_safe))
 
     def pairs(self, state: RobotState) -> list[DistancePair]:
@@ -121,6 +126,7 @@ class CollisionLimit(Limit):
     def constraint(self, tick: Tick) -> Constraint:
         """Dampers ``J_d q̇ ≥ −ξ (d − d_s)/(d_influence − d_s) + n_oᵀ v_o``."""
         J, d, approach = self._arrays(tick.state)
+        self._last_min = (tick.state, float(d.min()) if d.size else math.inf)
         d_s = self.d_safe + self.buffer
         lower = -self.gain * (d - d_s) / (self.d_influence - d_s) + approach
         return Constraint(J, lower, np.full(d.size, np.inf))
@@ -165,7 +171,8 @@ class CollisionLimit(Limit):
 
     def measure(self, state: RobotState) -> Measurement:
         """The violation and the smallest distance watched."""
-        d = self.min_distance(state)
+        last = self._last_min
+        d = last[1] if last is not None and last[0] is state else self.min_distance(state)
         return Measurement(float(max(0.0, self.d_safe - d)), d)
 
 
@@ -207,6 +214,7 @@ class ObstacleLimit(CollisionLimit):
         self.obstacles = check_obstacles(
             obstacles, f"limit {self.name!r}", error=InvalidOptionError
         )
+        self._last_min = None
 
     def _query(self, state: RobotState) -> list[DistancePair]:
         if not self.obstacles:
