@@ -525,19 +525,32 @@ def test_a_dragged_obstacle_gets_its_filtered_velocity_and_keeps_none_once_dropp
     assert np.array_equal(obstacle.obstacle.velocity, np.zeros(3))
 
 
-def test_the_target_turns_amber_out_of_reach_and_blue_again_when_brought_back(make_app):
-    app = make_app("panda")
-    run(app, 100)
-    assert not app.target_warning and tuple(app.targets[0].marker.color) == TARGET_OK
-    assert app.targets[0].label.text == "target"
-    app.set_target(0, (1.6, 0.0, 0.5))  # the Panda reaches ~0.85 m
-    run(app, 200)
-    assert app.verdict("tracking").state == "out of reach"  # not even tracking alone gets it
-    assert app.target_warning and tuple(app.targets[0].marker.color) == TARGET_WARNING
-    assert app.targets[0].label.text == "target ⚠ out of reach"
-    app.set_target(0, app.scene.targets[0].initial.translation)
-    run(app, 300)
-    assert not app.target_warning and tuple(app.targets[0].marker.color) == TARGET_OK
+def test_the_target_turns_amber_out_of_reach_and_blue_again_when_brought_back(server):
+    # The verdicts are read out every 0.1 s of the app's clock: a clock that
+    # follows the ticks (one period each, as at the real rate), or a faster
+    # machine makes fewer readouts in the same motion and the verdict lags it.
+    now = [0.0]
+    app = App(server, "panda", clock=lambda: now[0], preload_scenes=False)
+
+    def run_in_time(ticks):
+        for _ in range(ticks):
+            now[0] += 1.0 / app.rate
+            app.tick()
+
+    try:
+        run_in_time(100)
+        assert not app.target_warning and tuple(app.targets[0].marker.color) == TARGET_OK
+        assert app.targets[0].label.text == "target"
+        app.set_target(0, (1.6, 0.0, 0.5))  # the Panda reaches ~0.85 m
+        run_in_time(200)
+        assert app.verdict("tracking").state == "out of reach"  # not even tracking alone gets it
+        assert app.target_warning and tuple(app.targets[0].marker.color) == TARGET_WARNING
+        assert app.targets[0].label.text == "target ⚠ out of reach"
+        app.set_target(0, app.scene.targets[0].initial.translation)
+        run_in_time(300)
+        assert not app.target_warning and tuple(app.targets[0].marker.color) == TARGET_OK
+    finally:
+        app.stop()
 
 
 def test_a_slow_drag_within_reach_never_turns_the_target_amber_even_though_the_hand_lags(
