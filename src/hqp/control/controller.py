@@ -609,6 +609,9 @@ class Controller:
         # never another's, so a run repeated in one process repeats exactly.
         self._warm_start = WarmStart()
         self._fault_ticks = 0
+        # StepResult.order of the last order seen (the stack hands out the same
+        # tuple until it changes).
+        self._named: tuple[Levels, tuple[tuple[str, ...], ...]] = (order, _order_names(order))
 
     @property
     def options(self) -> ControlOptions:
@@ -748,9 +751,14 @@ class Controller:
             min_distance=d_min,
             solve_time=solve_time,
             blend=blend,
-            order=_order_names(order),
+            order=self._order_names(order),
             fault=fault,
         )
+
+    def _order_names(self, order: Levels) -> tuple[tuple[str, ...], ...]:
+        if order is not self._named[0]:
+            self._named = (order, _order_names(order))
+        return self._named[1]
 
     def _guarded_command(self, order: Levels, tick: Tick, objectives: dict[str, Objective]):
         """:meth:`_command`, or ``(None, None, 1, fault, error)`` when it fails (``on_fault``)."""
