@@ -416,6 +416,23 @@ def test_a_weak_collision_row_is_held_where_it_is_and_both_kernels_agree(solver)
         assert np.linalg.norm(levels[2].A @ solution.x - levels[2].b) < 1.3
 
 
+def test_a_degenerate_vertex_the_active_set_solvers_fail_on_is_solved_by_the_last_fallback():
+    # A G1 tick (limits / support / feet / obstacles / hand out of reach / posture,
+    # 5 rad/s² acceleration limits, a ball inside the torso): the hand level's
+    # optimum has 18 active acceleration rows of rank 14 in the freedom left.
+    # DAQP (1e-12) called it infeasible, quadprog inconsistent, ProxQP ran out of
+    # iterations: the reference skipped the hand level (x off by 0.1 rad/s).
+    # Clarabel, the last fallback, solves it; the compiled kernel already did.
+    assert "clarabel" in hqp.installed_solvers()
+    levels, damping = _saved_levels("g1_degenerate_vertex_tick.npz")
+    compiled = hqp.solve(levels, damping=damping, kernel="compiled")
+    reference = hqp.solve(levels, damping=damping, kernel="python", solver="daqp")
+    assert [lv.status for lv in reference.levels] == [lv.status for lv in compiled.levels]
+    assert "solver_failure" not in [lv.status for lv in reference.levels]
+    assert reference.levels[4].solver == "clarabel"
+    np.testing.assert_allclose(reference.x, compiled.x, rtol=0, atol=1e-8)
+
+
 def test_the_same_levels_give_the_same_x_to_the_last_bit_whatever_was_solved_before():
     a = _robot_like(35, 1, tasks=[6, 6], half_spaces=5)
     b = _robot_like(35, 2, tasks=[6, 6], half_spaces=5)

@@ -103,8 +103,12 @@ PROXIMAL_MAX_ITER = 60
 #: Largest primal and dual residual accepted from a solver, and duality gap
 #: relative to its terms (:func:`is_optimal`).
 KKT_TOL = 1e-7
-#: Tried in turn when the requested solver fails: exact active-set solvers first.
-FALLBACK_SOLVERS = ("daqp", "quadprog", "proxqp")
+#: Tried in turn when the requested solver fails: exact active-set solvers
+#: first, then ProxQP, then the interior-point Clarabel when it is installed.
+#: Active-set solvers can fail at a degenerate vertex (a G1 with acceleration
+#: limits: 18 active rows of rank 14, which DAQP at its 1e-12 tolerance calls
+#: infeasible and quadprog inconsistent); an interior point does not meet it.
+FALLBACK_SOLVERS = ("daqp", "quadprog", "proxqp", "clarabel")
 
 
 def installed_solvers() -> tuple[str, ...]:
