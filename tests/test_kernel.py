@@ -433,6 +433,20 @@ def test_a_degenerate_vertex_the_active_set_solvers_fail_on_is_solved_by_the_las
     np.testing.assert_allclose(reference.x, compiled.x, rtol=0, atol=1e-8)
 
 
+def test_a_solutions_partial_solutions_are_one_read_only_array_whose_rows_partial_gives():
+    levels = _robot_like(7, 3, tasks=[3, 2], half_spaces=2)
+    for kernel in ("compiled", "python"):
+        solution = hqp.solve(levels, kernel=kernel)
+        rows = solution.partial_array
+        assert rows.shape == (len(levels), 7) and not rows.flags.writeable
+        assert all(np.array_equal(p, q) for p, q in zip(solution.partial, rows, strict=True))
+    mine = np.zeros((2, 3))
+    hqp.Solution(np.zeros(3), (), "hqp", None, 0.0, 1e-6, (), mine)
+    mine[0, 0] = 1.0  # the caller's own array is left writable
+    projector = hqp.solve([hqp.Level(A=np.eye(3), b=np.ones(3))], "augmented")
+    assert projector.partial == () and projector.partial_array.shape == (0, 3)
+
+
 def test_the_same_levels_give_the_same_x_to_the_last_bit_whatever_was_solved_before():
     a = _robot_like(35, 1, tasks=[6, 6], half_spaces=5)
     b = _robot_like(35, 2, tasks=[6, 6], half_spaces=5)

@@ -114,7 +114,8 @@ class Solution:
         # One (levels, n) array: the compiled kernel writes it so, and the
         # priority guard reads it so; `partial` gives its rows.
         rows = partial if isinstance(partial, np.ndarray) else np.array(partial, dtype=float)
-        self._partial = rows.reshape(-1, x.shape[0]) if rows.size == 0 else rows
+        # A read-only view: the caller's array itself stays writable.
+        self._partial = (rows.reshape(-1, x.shape[0]) if rows.size == 0 else rows).view()
         self._partial.setflags(write=False)
 
     @property
