@@ -184,9 +184,7 @@ def solve(
         results = functools.partial(
             _results, levels, x, tolerance, "best_effort", methods, solvers, times, None, failed
         )
-        return Solution(
-            x, results, backend, qp_solver, elapsed, tolerance, tuple(notes), partial
-        )
+        return Solution(x, results, backend, qp_solver, elapsed, tolerance, tuple(notes), partial)
 
     method = _projector_method(backend, levels, damping, priority_weights, alpha, phi)
     t0 = time.perf_counter()
