@@ -6,6 +6,7 @@
 #include <nanobind/stl/vector.h>
 
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -212,19 +213,17 @@ std::vector<double> scaled_steps(nb::handle partial_obj, nb::handle x_obj,
         "steps (L, n) and v (n,) expected");
   }
   const Eigen::Index rows = Eigen::Index(L), cols = Eigen::Index(n);
-  hqp::RowMatrix last;
-  const hqp::RowMatrix* last_ptr = nullptr;
+  std::optional<Eigen::Map<const hqp::RowMatrix>> last;  // viewed, not copied
   In2 last_array;
   if (!last_steps.is_none() && nb::try_cast(last_steps, last_array, false) &&
       last_array.shape(0) == L && last_array.shape(1) == n) {
-    last = Eigen::Map<const hqp::RowMatrix>(last_array.data(), rows, cols);
-    last_ptr = &last;
+    last.emplace(last_array.data(), rows, cols);
   }
   Eigen::Map<hqp::RowMatrix> steps_map(steps.data(), rows, cols);
   Eigen::Map<Eigen::VectorXd> v_map(v.data(), cols);
   hqp::scaled_steps(Eigen::Map<const hqp::RowMatrix>(partial.data(), rows, cols),
-                    Eigen::Map<const Eigen::VectorXd>(x.data(), cols), scales, last_ptr, mu,
-                    max_factor, steps_map, v_map);
+                    Eigen::Map<const Eigen::VectorXd>(x.data(), cols), scales,
+                    last ? &*last : nullptr, mu, max_factor, steps_map, v_map);
   return mu;
 }
 

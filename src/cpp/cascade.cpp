@@ -333,6 +333,7 @@ const LevelInput& Cascade::limit_level(const LevelInput& level, LevelWork& w, bo
   const Index p = C.rows();
   const double floor = NEGLIGIBLE_ROW_NORM * NEGLIGIBLE_ROW_NORM;
   const double trust = options_->step_trust;
+  const double ratio = options_->spanned_ratio;  // rows spanned above: the trusted step's
   // Per row: 0 dropped (negligible), 1 kept, 2 kept with its violated bound
   // relaxed to its value at x (hopeless within a trusted step).
   std::vector<char>& keep = flags_;
@@ -350,7 +351,6 @@ const LevelInput& Cascade::limit_level(const LevelInput& level, LevelWork& w, bo
     const double viol = std::max(lower[i] - value, 0.0) + std::max(value - upper[i], 0.0);
     if (!(viol > VIOLATED_ROW_TOL)) continue;
     const double free = Z_identity_ ? full : (C.row(i) * Z_).squaredNorm();
-    const double ratio = options_->spanned_ratio;  // spanned rows: the trusted step's
     if (viol * viol > trust * trust * free && free >= ratio * ratio * full) {
       keep[size_t(i)] = 2;
       ++relaxed;

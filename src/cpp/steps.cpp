@@ -6,7 +6,7 @@
 namespace hqp {
 
 void scaled_steps(const Eigen::Ref<const RowMatrix>& partial, const Eigen::Ref<const Eigen::VectorXd>& x,
-                  const std::vector<double>& scales, const RowMatrix* last_steps,
+                  const std::vector<double>& scales, const Eigen::Map<const RowMatrix>* last_steps,
                   std::vector<double>& mu, double max_factor, Eigen::Ref<RowMatrix> steps,
                   Eigen::Ref<Eigen::VectorXd> v) {
   const Eigen::Index L = partial.rows();

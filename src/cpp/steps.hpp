@@ -19,7 +19,7 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 //! Writes the steps into `steps` (L × n) and v (n); updates `mu` (size L) when
 //! `last_steps` is given with the shape of `steps`. `scales` has size L.
 void scaled_steps(const Eigen::Ref<const RowMatrix>& partial, const Eigen::Ref<const Eigen::VectorXd>& x,
-                  const std::vector<double>& scales, const RowMatrix* last_steps,
+                  const std::vector<double>& scales, const Eigen::Map<const RowMatrix>* last_steps,
                   std::vector<double>& mu, double max_factor, Eigen::Ref<RowMatrix> steps,
                   Eigen::Ref<Eigen::VectorXd> v);
 

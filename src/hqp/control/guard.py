@@ -164,7 +164,7 @@ class PriorityGuard:
         Also updates each level's damping factor from the direction of its own step.
         A solution of the compiled kernel gets the compiled arithmetic
         (``hqp._cascade.scaled_steps``), the numpy reference's gets this numpy
-        code; the two agree to round-off (``tests/test_guard.py``).
+        code; the two agree to round-off (``tests/test_closed_loop.py``).
         """
         partial = solution.partial_array
         if not partial.shape[0]:

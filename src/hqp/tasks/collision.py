@@ -72,8 +72,8 @@ class CollisionLimit(Limit):
     def __init__(self, *, d_safe: float, d_influence: float, gain: float, name: str) -> None:
         super().__init__(name=name)
         self.gain = positive(gain, f"limit {name!r}: gain (m/s)")
-        # (state, smallest distance) of the last constraint(): the report of
-        # the same tick reads it instead of the state's memo again.
+        # (state, smallest distance) of the last constraint(): min_distance() of
+        # the same state (the tick's report) reads it, not the state's memo again.
         self._last_min: tuple[RobotState, float] | None = None
         self.set_distances(d_safe=d_safe, d_influence=d_influence)
 
@@ -126,7 +126,7 @@ class CollisionLimit(Limit):
     def constraint(self, tick: Tick) -> Constraint:
         """Dampers ``J_d q̇ ≥ −ξ (d − d_s)/(d_influence − d_s) + n_oᵀ v_o``."""
         J, d, approach = self._arrays(tick.state)
-        self._last_min = (tick.state, float(d.min()) if d.size else math.inf)
+        self._last_min = (tick.state, _smallest(d))
         d_s = self.d_safe + self.buffer
         lower = -self.gain * (d - d_s) / (self.d_influence - d_s) + approach
         return Constraint(J, lower, np.full(d.size, np.inf))
@@ -162,8 +162,10 @@ class CollisionLimit(Limit):
 
     def min_distance(self, state: RobotState) -> float:
         """Smallest distance of any pair this limit watches (m), inf if none is close."""
-        d = self._arrays(state)[1]
-        return float(d.min()) if d.size else float("inf")
+        last = self._last_min
+        if last is not None and last[0] is state:  # constraint() of this state found it
+            return last[1]
+        return _smallest(self._arrays(state)[1])
 
     def violation(self, state: RobotState) -> float:
         """How far below ``d_safe`` the closest pair is (m), 0 when all are clear."""
@@ -171,8 +173,7 @@ class CollisionLimit(Limit):
 
     def measure(self, state: RobotState) -> Measurement:
         """The violation and the smallest distance watched."""
-        last = self._last_min
-        d = last[1] if last is not None and last[0] is state else self.min_distance(state)
+        d = self.min_distance(state)
         return Measurement(float(max(0.0, self.d_safe - d)), d)
 
 
@@ -278,3 +279,8 @@ class SelfCollisionLimit(CollisionLimit):
         rank = state.robot.bodies.name_rank
         order = np.lexsort((rank[b], rank[a]))
         return rows[order], d[order], np.zeros(d.size)
+
+
+def _smallest(d: NDArray[np.float64]) -> float:
+    """The smallest of the distances ``d`` (m), inf if there are none."""
+    return float(d.min()) if d.size else math.inf
