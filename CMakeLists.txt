@@ -49,12 +49,12 @@ target_compile_options(_cascade PRIVATE $<$<CONFIG:Release>:-O3>)
 
 install(TARGETS _cascade LIBRARY DESTINATION hqp)
 
-# The robots layer's distance kernel, hqp.robots._distances: closest points and
-# rows J_d = n^T J_p of robot-obstacle pairs through Pinocchio's and coal's C++ API
-# (src/cpp/robots). It is linked against the Pinocchio, coal and Boost of the `pin`
-# wheel in the build environment (pyproject.toml's build requirements) and works on
-# the boost.python objects of that same `pin` at run time: hqp.robots.distances
-# uses it only when the versions it was built against are the ones imported.
+# The robots layer's kernel, hqp.robots._distances: closest points and rows
+# J_d = n^T J_p of robot-obstacle pairs, and frame errors and their Jacobians, through
+# Pinocchio's and coal's C++ API (src/cpp/robots). It is linked against the Pinocchio,
+# coal and Boost of the `pin` wheel in the build environment (pyproject.toml's build
+# requirements) and works on the boost.python objects of that same `pin` at run time:
+# hqp.robots.distances uses it only when the versions it was built against are the ones imported.
 # Without Pinocchio at build time it is skipped (the numpy reference runs).
 # (Pinocchio's package looks up its own dependencies, coal's and urdfdom's, on the prefix path.)
 list(APPEND CMAKE_PREFIX_PATH ${HQP_CMEEL_PREFIXES})
@@ -64,7 +64,8 @@ find_library(HQP_BOOST_PYTHON
   HINTS ${HQP_CMEEL_PREFIXES} PATH_SUFFIXES lib NO_DEFAULT_PATH)
 if(pinocchio_FOUND AND TARGET pinocchio::pinocchio_collision AND HQP_BOOST_PYTHON)
   message(STATUS "hqp: distance kernel against Pinocchio ${pinocchio_VERSION} (${pinocchio_DIR})")
-  nanobind_add_module(_distances NOMINSIZE ${HQP_STRIP} src/cpp/robots/distances.cpp)
+  nanobind_add_module(_distances NOMINSIZE ${HQP_STRIP} src/cpp/robots/distances.cpp
+    src/cpp/robots/frames.cpp)
   target_link_libraries(_distances PRIVATE pinocchio::pinocchio_collision ${HQP_BOOST_PYTHON})
   target_compile_options(_distances PRIVATE $<$<CONFIG:Release>:-O3>)
   target_compile_definitions(_distances PRIVATE EIGEN_NO_DEBUG)

@@ -321,3 +321,69 @@ def test_the_self_collision_rows_are_the_rows_of_its_pairs_in_their_order(name):
         assert np.array_equal(approach, approach_pairs)
         compared += len(d)
     assert compared > 10
+
+
+def _random_pose(rng: np.random.Generator, near: np.ndarray) -> pin.SE3:
+    return pin.SE3(pin.exp3(rng.normal(0, 1.5, 3)), near + rng.normal(0, 0.3, 3))
+
+
+@pytest.mark.parametrize("name", [*ROBOTS, "planar"])
+def test_the_kernels_frame_errors_and_jacobians_are_the_references_in_every_mode(kernel, name):
+    # kinova has continuous joints, solo12/go1/g1 a floating base; the targets are
+    # anywhere (errors up to ~pi rad), the frames the end effector and one more.
+    r = robot(name)
+    rng = np.random.default_rng(11)
+    frames = [f for f in (r.ee_frame, r.frames[len(r.frames) // 2], r.frames[-1]) if f]
+    for _ in range(6):
+        q = r.random_configuration(rng)
+        for frame in frames:
+            target = _random_pose(rng, r.state(q).position(frame))
+            for mode in ("position", "orientation", "pose"):
+                (e_py, J_py), (e_c, J_c) = both(
+                    kernel,
+                    lambda: r.state(q).frame_error(frame, target, mode=mode),  # noqa: B023
+                )
+                size = 6 if mode == "pose" else 3
+                assert e_c.shape == (size,) and J_c.shape == (size, r.nv)
+                np.testing.assert_allclose(e_c, e_py, rtol=0, atol=1e-13, err_msg=mode)
+                np.testing.assert_allclose(J_c, J_py, rtol=0, atol=1e-12, err_msg=mode)
+
+
+def test_the_kernels_frame_rows_are_minus_the_derivative_of_the_error_on_continuous_joints(
+    kernel,
+):
+    # Kinova Gen3's continuous joints are (cos, sin) in q: the derivative is taken
+    # along the joint velocities, q ⊕ ε e_i, as pinocchio.integrate does.
+    kernel("compiled")
+    r = robot("kinova")
+    rng = np.random.default_rng(5)
+    q = r.random_configuration(rng)
+    target = _random_pose(rng, r.state(q).position(r.ee_frame))
+    for mode in ("position", "orientation", "pose"):
+        _, J = r.state(q).frame_error(r.ee_frame, target, mode=mode)
+        eps = 1e-6
+        J_fd = np.empty_like(J)
+        for i in range(r.nv):
+            dv = np.zeros(r.nv)
+            dv[i] = eps
+            plus = r.state(pin.integrate(r.model, q, dv)).frame_error(r.ee_frame, target, mode=mode)
+            minus = r.state(pin.integrate(r.model, q, -dv)).frame_error(
+                r.ee_frame, target, mode=mode
+            )
+            J_fd[:, i] = (plus[0] - minus[0]) / (2 * eps)
+        np.testing.assert_allclose(J, -J_fd, rtol=0, atol=1e-7, err_msg=mode)
+
+
+def test_a_frame_error_of_an_unknown_mode_frame_or_target_type_is_refused(kernel):
+    r = robot("panda")
+    state = r.state(r.q0)
+    target = state.placement(r.ee_frame)
+    with pytest.raises(errors.InvalidOptionError, match="mode must be one of"):
+        state.frame_error(r.ee_frame, target, mode="twist")
+    with pytest.raises(errors.InvalidOptionError, match=r"pinocchio\.SE3"):
+        state.frame_error(r.ee_frame, np.eye(4), mode="pose")  # type: ignore[arg-type]
+    with pytest.raises(errors.UnknownFrameError):
+        state.frame_error("panda_hnad", target)
+    e, J = state.frame_error(r.ee_frame, target)
+    np.testing.assert_allclose(e, 0.0, atol=1e-15)
+    assert J.shape == (6, r.nv)

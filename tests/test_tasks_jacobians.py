@@ -197,3 +197,23 @@ def test_manipulability_gradient_on_the_panda_matches_a_coarser_difference():
     g_fd = numeric_jacobian(r, lambda s: np.array([task.index(s)]), q, h=1e-4)[0]
     np.testing.assert_allclose(g, g_fd, atol=1e-6)
     assert np.linalg.norm(g) > 1e-3
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "solo12", "g1", "kinova"])
+def test_the_posture_rows_are_pinocchios_difference_and_its_derivative_to_the_last_bit(name):
+    # Joints of one coordinate (fixed or floating base) take the plain difference
+    # and a constant selection, with no Pinocchio call a tick; continuous joints
+    # (kinova) keep Pinocchio's Lie-group difference. Either way the rows are
+    # pinocchio.difference and -dDifference on the joints, exactly.
+    r = robot(name)
+    rng = np.random.default_rng(21)
+    task = T.PostureTask(r, interior_configuration(r, rng), gain=2.0)
+    assert (task._vector_rows is None) == (name == "kinova")
+    dofs = r.joint_velocity_indices
+    for _ in range(5):
+        q = r.random_configuration(rng)
+        e, J = task.error_and_jacobian(r.state(q))
+        np.testing.assert_array_equal(e, pin.difference(r.model, q, task.target)[dofs])
+        np.testing.assert_array_equal(J, -pin.dDifference(r.model, q, task.target, pin.ARG0)[dofs])
+        obj = task.objective(T.Tick(r.state(q), 0.01, None))
+        np.testing.assert_array_equal(obj.b, 2.0 * e)

@@ -13,6 +13,8 @@
 //
 // The numpy reference is hqp.robots.state.RobotState._distance_arrays_python;
 // tests/test_distance_kernel.py holds the two equal.
+#include "unwrap.hpp"
+
 #include <boost/python.hpp>
 
 #include <nanobind/eigen/dense.h>
@@ -45,17 +47,7 @@ using BoolArray = nb::ndarray<const bool, nb::ndim<1>, nb::c_contig, nb::device:
 using Points = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
 using Radii = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
-// The C++ object behind a boost.python-wrapped Pinocchio object, or a TypeError.
-template <class T>
-T& unwrap(nb::handle obj, const char* what) {
-  void* p = bp::converter::get_lvalue_from_python(obj.ptr(),
-                                                  bp::converter::registered<T>::converters);
-  if (p == nullptr) {
-    PyErr_Clear();  // boost.python may leave its own error set
-    throw nb::type_error((std::string(what) + " must be a " + what + " of the installed pin").c_str());
-  }
-  return *static_cast<T*>(p);
-}
+using hqp_robots::unwrap;
 
 // As in distances.py: below this length a normal from coal is treated as
 // missing; a distance of this size or more (EPA's -DBL_MAX, or NaN) is a failed
@@ -138,7 +130,7 @@ struct Packed {
 nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_model_obj,
                          nb::handle geom_data_obj, nb::handle placements_obj, IndexArray pairs,
                          BoolArray gjk, double max_distance, Points local_centres,
-                         Points obstacle_centres, Radii body_radii, Radii obstacle_radii) {
+                         Radii body_radii, Radii obstacle_radii) {
   const auto& model = unwrap<pinocchio::Model>(model_obj, "Model");
   const auto& data = unwrap<pinocchio::Data>(data_obj, "Data");
   const auto& geom_model = unwrap<pinocchio::GeometryModel>(geom_model_obj, "GeometryModel");
@@ -149,7 +141,7 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
   const std::size_t n_objects = geom_model.geometryObjects.size();
   if (m == 0 || n_objects < m) throw nb::value_error("obstacle_pairs: no obstacles in the world");
   const std::size_t n_bodies = n_objects - m;
-  if (local_centres.shape(0) != n_bodies || obstacle_centres.shape(0) != m ||
+  if (local_centres.shape(0) != n_bodies ||
       gjk.shape(0) != n_bodies * m || geom_model.collisionPairs.size() != n_bodies * m ||
       body_radii.shape(0) != n_bodies || obstacle_radii.shape(0) != m) {
     throw nb::value_error("obstacle_pairs: shapes do not match the world");
@@ -168,8 +160,9 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
     return geom_data.oMg[body].act(
         Eigen::Vector3d(local_centres(body, 0), local_centres(body, 1), local_centres(body, 2)));
   };
-  auto obstacle_centre = [&](std::size_t o) {
-    return Eigen::Vector3d(obstacle_centres(o, 0), obstacle_centres(o, 1), obstacle_centres(o, 2));
+  // An obstacle's bounding sphere is centred on its frame origin.
+  auto obstacle_centre = [&](std::size_t o) -> Eigen::Vector3d {
+    return geom_data.oMg[n_bodies + o].translation();
   };
   std::vector<std::pair<std::size_t, Bounding>> lost;  // (i, fallback) of pairs coal failed on
   for (std::size_t i = 0; i < count; ++i) {
@@ -330,14 +323,16 @@ nb::tuple self_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_
 }  // namespace
 
 NB_MODULE(_distances, m) {
-  m.doc() = "Closest points and distance rows of robot-obstacle pairs (Pinocchio + coal, C++).";
+  m.doc() =
+      "The robots layer's compiled kernel (Pinocchio + coal, C++): closest points and distance "
+      "rows of robot-obstacle and self pairs, and frame errors with their Jacobians.";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   m.attr("COAL_VERSION") = COAL_VERSION;
   m.attr("BOOST_VERSION") = BOOST_VERSION;
   m.def("obstacle_pairs", &obstacle_pairs, nb::arg("model"), nb::arg("data"),
         nb::arg("geom_model"), nb::arg("geom_data"), nb::arg("placements"), nb::arg("pairs"),
         nb::arg("gjk"), nb::arg("max_distance"), nb::arg("local_centres"),
-        nb::arg("obstacle_centres"), nb::arg("body_radii"), nb::arg("obstacle_radii"),
+        nb::arg("body_radii"), nb::arg("obstacle_radii"),
         "(ints, floats): body | obstacle, and d | P | Q | N | J, of the K pairs within "
         "max_distance, each block contiguous; see "
         "hqp.robots.state.RobotState._distance_arrays.");
@@ -346,4 +341,5 @@ NB_MODULE(_distances, m) {
         nb::arg("centres"), nb::arg("radii"),
         "(ints, floats): a | b, and d | P | Q | N | J, of the candidate self pairs within "
         "max_distance, in candidate order; see hqp.robots.state.RobotState.self_distances.");
+  hqp_robots::register_frames(m);
 }

@@ -21,7 +21,9 @@ the rows, where the numpy reference reads coal's results back pair by pair
 from Python. Both give the same arrays (``tests/test_distance_kernel.py``);
 :func:`set_distance_kernel` chooses, and the reference runs wherever the
 kernel is missing or was built against another Pinocchio, coal or Boost than
-the ones imported (:func:`distance_kernel_status` says which and why).
+the ones imported (:func:`distance_kernel_status` says which and why). The same
+module computes a frame's error and Jacobian against a target
+(:meth:`hqp.robots.RobotState.frame_error`), under the same choice.
 """
 
 from __future__ import annotations
@@ -151,7 +153,11 @@ if _KERNEL is None:
 
 
 def set_distance_kernel(kernel: str) -> str:
-    """Choose how robot-obstacle distances and rows are computed; returns the previous choice.
+    """Choose how robot-obstacle distances and rows, and frame errors, are computed.
+
+    The robots layer's compiled kernel serves both :meth:`~hqp.robots.RobotState.distance_arrays`
+    (and the collision limits' rows) and :meth:`~hqp.robots.RobotState.frame_error` (the frame
+    tasks' rows); the choice applies to both. Returns the previous choice.
 
     Args:
         kernel: ``"auto"`` (default: the compiled kernel when available),
@@ -556,7 +562,6 @@ class ObstacleWorld:
         pairs: np.ndarray,
         max_distance: float,
         local_centres: np.ndarray,
-        obstacle_centres: np.ndarray,
         body_radii: np.ndarray,
     ) -> tuple[np.ndarray, ...] | None:
         """:meth:`compute`, the witnesses and the rows in one call of the compiled kernel.
@@ -582,7 +587,6 @@ class ObstacleWorld:
             self._gjk,
             max_distance,
             local_centres,
-            obstacle_centres,
             body_radii,
             self._radii,
         )

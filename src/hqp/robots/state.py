@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import coal
 import numpy as np
 import pinocchio as pin
+from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
 
 from hqp._checks import as_vector
@@ -62,6 +63,22 @@ if TYPE_CHECKING:
 __all__ = ["RobotState"]
 
 _REFERENCES = (pin.LOCAL, pin.WORLD, pin.LOCAL_WORLD_ALIGNED)
+#: The modes of :meth:`RobotState.frame_error` and their codes in the compiled kernel.
+_FRAME_MODES = {"position": 0, "orientation": 1, "pose": 2}
+
+
+_STILL_TERMS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _still_terms(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Read-only zeros ``(V (k, 3), n_oᵀ v_o (k,))`` of ``k`` pairs with still obstacles."""
+    terms = _STILL_TERMS.get(k)
+    if terms is None:
+        V, approach = np.zeros((k, 3)), np.zeros(k)
+        V.setflags(write=False)
+        approach.setflags(write=False)
+        terms = _STILL_TERMS[k] = (V, approach)
+    return terms
 
 
 class RobotState:
@@ -214,6 +231,70 @@ class RobotState:
         fid = self._frame(frame)
         ws = self._live()
         return np.array(pin.getFrameJacobian(self._robot.model, ws.data, fid, reference))
+
+    def frame_error(
+        self, frame: str, target: pin.SE3, *, mode: str = "pose"
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Error ``e`` of ``frame`` towards ``target`` (``world_T_target``) and ``J = −∂e/∂q``.
+
+        Desired minus actual, with ``T = world_T_frame``:
+
+        - ``"position"``: ``e = p* − p`` (3,), metres, world axes;
+          ``J = J_v`` (3, nv), the origin's linear Jacobian, ``LOCAL_WORLD_ALIGNED``.
+        - ``"orientation"``: ``e = −log₃(R*ᵀ R)`` (3,), radians, frame axes;
+          ``J = Jlog₃(R*ᵀ R) J_ω`` with ``J_ω`` in ``LOCAL``.
+        - ``"pose"``: ``e = −log₆(T*⁻¹ T) = [v; ω]`` (6,), frame axes;
+          ``J = Jlog₆(T*⁻¹ T) J`` with ``J`` in ``LOCAL``.
+
+        One call of the robots layer's compiled kernel when it is in use
+        (:func:`hqp.robots.distances.distance_kernel_status`), else the same
+        Pinocchio calls from Python; both give the same numbers to round-off.
+
+        Raises:
+            UnknownFrameError: Unknown frame.
+            InvalidOptionError: ``mode`` is not one of the three, or ``target``
+                is not a ``pinocchio.SE3``.
+        """
+        code = _FRAME_MODES.get(mode) if isinstance(mode, str) else None
+        if code is None:
+            raise InvalidOptionError(
+                f"frame_error: mode must be one of {list(_FRAME_MODES)}, got {mode!r}"
+            )
+        if not isinstance(target, pin.SE3):
+            raise InvalidOptionError(
+                f"frame_error: target must be a pinocchio.SE3, got {type(target).__name__}"
+            )
+        return self._frame_error(self._frame(frame), target, code)
+
+    def _frame_error(
+        self, fid: int, target: pin.SE3, code: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`frame_error` of a frame index and a mode code (0, 1, 2) checked by the caller."""
+        ws = self._live()
+        kernel = distance_kernel_in_use()
+        if kernel is None:
+            return self._frame_error_python(ws.data, fid, target, code)
+        m = 6 if code == 2 else 3
+        e = np.empty(m)
+        J = np.empty((m, self._robot.model.nv))
+        kernel.frame_rows(self._robot.model, ws.data, fid, code, target, e, J)  # type: ignore[attr-defined]
+        return e, J
+
+    def _frame_error_python(
+        self, data: pin.Data, fid: int, target: pin.SE3, code: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The numpy reference of the compiled ``frame_rows`` (the same Pinocchio calls)."""
+        model = self._robot.model
+        if code == 0:
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            return np.asarray(target.translation - data.oMf[fid].translation), J
+        J_local = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
+        T = data.oMf[fid]
+        if code == 1:
+            R_err = target.rotation.T @ T.rotation
+            return -pin.log3(R_err), pin.Jlog3(R_err) @ J_local[3:]
+        T_err = target.actInv(T)
+        return -pin.log6(T_err).vector, pin.Jlog6(T_err) @ J_local
 
     def _com_terms(self) -> None:
         data = self._live().data
@@ -580,8 +661,8 @@ class RobotState:
             if distance_kernel_in_use() is None
             else self.PREFILTER_PAIRS_COMPILED
         )
-        m_centres = np.array([c for _, c, _ in snapshots])
         if len(idx) * m > prefilter and not (math.isinf(md) and md > 0):
+            m_centres = np.array([c for _, c, _ in snapshots])
             centres = self._geometry_centres()[idx]
             diff = centres[:, None, :] - m_centres[None, :, :]
             limit = (
@@ -604,7 +685,6 @@ class RobotState:
             pairs,
             md,
             index.local_centres,
-            m_centres,
             index.radii,
         )
         if found is None:  # the numpy reference
@@ -613,16 +693,20 @@ class RobotState:
             return None
         body_of, obstacle_of, d, P, Q, N, rows = found
         K = d.size
-        # The velocity of each obstacle's closest point: v + ω × (p − o).
-        V = np.zeros((K, 3))
-        moving = False
-        for o, (_, centre_o, twist) in enumerate(snapshots):
-            if twist is not STILL:
-                moving = True
+        moving = [o for o, (_, _, twist) in enumerate(snapshots) if twist is not STILL]
+        if not moving:  # every pair's V and n_oᵀ v_o are zero: shared read-only zeros
+            V, approach = _still_terms(K)
+        else:
+            # The velocity of each obstacle's closest point: v + ω × (p − o).
+            V = np.zeros((K, 3))
+            for o in moving:
+                _, centre_o, twist = snapshots[o]
                 sel = obstacle_of == o
                 V[sel] = twist[:3] + np.cross(twist[3:], Q[sel] - centre_o)
-        approach = np.einsum("ij,ij->i", N, V) if moving else np.zeros(K)
-        for a in (d, body_of, obstacle_of, V, approach):
+            approach = np.einsum("ij,ij->i", N, V)
+            V.setflags(write=False)
+            approach.setflags(write=False)
+        for a in (d, body_of, obstacle_of):
             a.setflags(write=False)  # no-op on the kernel's views
         return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V, approach)
 

@@ -128,8 +128,9 @@ class CollisionLimit(Limit):
         J, d, approach = self._arrays(tick.state)
         self._last_min = (tick.state, _smallest(d))
         d_s = self.d_safe + self.buffer
-        lower = -self.gain * (d - d_s) / (self.d_influence - d_s) + approach
-        return Constraint(J, lower, np.full(d.size, np.inf))
+        lower = (d - d_s) * (-self.gain / (self.d_influence - d_s))
+        lower += approach
+        return Constraint(J, lower, _infinities(d.size))
 
     def escape_objective(self, tick: Tick) -> Objective:
         """Escape rows ``J_d q̇ = ẋ_do + n_oᵀ v_o`` for the projector backends."""
@@ -283,4 +284,17 @@ class SelfCollisionLimit(CollisionLimit):
 
 def _smallest(d: NDArray[np.float64]) -> float:
     """The smallest of the distances ``d`` (m), inf if there are none."""
-    return float(d.min()) if d.size else math.inf
+    # A few pairs: Python's min of the list costs less than a numpy reduction.
+    return min(d.tolist()) if d.size else math.inf
+
+
+_INFINITIES: dict[int, NDArray[np.float64]] = {}
+
+
+def _infinities(k: int) -> NDArray[np.float64]:
+    """A read-only vector of ``k`` infinities (the dampers' upper bounds)."""
+    inf = _INFINITIES.get(k)
+    if inf is None:
+        inf = _INFINITIES[k] = np.full(k, np.inf)
+        inf.setflags(write=False)
+    return inf

@@ -160,23 +160,8 @@ class FrameTask(Task):
         self.set_target(state.placement(self.frame))
 
     def _full(self, state: RobotState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Error and Jacobian of every axis of the mode (one frame lookup)."""
-        fid = state.robot.frame_id(self.frame)
-        data = state.data
-        # The frame's pose read in place: state.placement would copy it, and
-        # state.jacobian look the frame up again and copy the Jacobian.
-        T = data.oMf[fid]
-        if self.mode == "position":
-            return (
-                self.target.translation - T.translation,
-                pin.getFrameJacobian(state.model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3],
-            )
-        J_local = pin.getFrameJacobian(state.model, data, fid, pin.LOCAL)
-        if self.mode == "orientation":
-            R_err = self.target.rotation.T @ T.rotation
-            return -pin.log3(R_err), pin.Jlog3(R_err) @ J_local[3:]
-        T_err = self.target.actInv(T)
-        return -pin.log6(T_err).vector, pin.Jlog6(T_err) @ J_local
+        """Error and Jacobian of every axis of the mode (see ``RobotState.frame_error``)."""
+        return state.frame_error(self.frame, self.target, mode=self.mode)
 
     def error_and_jacobian(
         self, state: RobotState
@@ -192,14 +177,8 @@ class FrameTask(Task):
 
     def error(self, state: RobotState) -> NDArray[np.float64]:
         """Error of the selected axes (see the class docstring)."""
-        T = state.placement(self.frame)
-        if self.mode == "position":
-            e = self.target.translation - T.translation
-        elif self.mode == "orientation":
-            e = -pin.log3(self.target.rotation.T @ T.rotation)
-        else:
-            e = -pin.log6(self.target.actInv(T)).vector
-        return np.asarray(e)[self.mask]
+        # The same call as the rows' (the error and the rows agree to the last bit).
+        return self._full(state)[0][self.mask]
 
     def jacobian(self, state: RobotState) -> NDArray[np.float64]:
         """Task Jacobian of the selected axes (nv columns)."""

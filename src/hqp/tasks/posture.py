@@ -51,6 +51,7 @@ class PostureTask(Task):
         self.model = robot.model
         self._robot = robot
         self.dofs = robot.joint_velocity_indices
+        self._vector_rows = _vector_space_rows(robot)
         self.set_target(target)
 
     def validate(self, robot: Robot) -> None:
@@ -76,11 +77,41 @@ class PostureTask(Task):
 
     def error(self, state: RobotState) -> NDArray[np.float64]:
         """``q* ⊖ q`` on the joints."""
+        if self._vector_rows is not None:
+            iq, _ = self._vector_rows
+            return self.target - state.q if iq is None else self.target[iq] - state.q[iq]
         return pin.difference(self.model, state.q, self.target)[self.dofs]
 
     def jacobian(self, state: RobotState) -> NDArray[np.float64]:
         """``−∂(q* ⊖ q)/∂q`` rows of the joints."""
+        if self._vector_rows is not None:
+            return self._vector_rows[1]
         return -pin.dDifference(self.model, state.q, self.target, pin.ARG0)[self.dofs]
+
+
+def _vector_space_rows(robot: Robot) -> tuple[NDArray[np.intp] | None, NDArray[np.float64]] | None:
+    """``(iq, J)`` when every joint's position is one coordinate per velocity, else ``None``.
+
+    Then ``q* ⊖ q`` on the joints is ``(q* − q)[iq]`` (``iq`` ``None``: all of
+    ``q``, in order) and ``J`` the constant selection of their velocities
+    (read-only): ``pinocchio.difference`` of a vector space is the plain
+    difference and ``−dDifference`` its identity, to the last bit, with no
+    Pinocchio call per tick. Continuous joints ((cos, sin)) keep Pinocchio's
+    Lie-group difference. Confirmed once on two configurations, in case a
+    joint type keeps ``nq == nv`` without being a vector space.
+    """
+    iq, iv, model = robot.joint_position_indices, robot.joint_velocity_indices, robot.model
+    if (iq < 0).any():
+        return None
+    q_a = robot.q0
+    q_b = q_a.copy()
+    q_b[iq] += 0.25 + 0.5 * np.arange(iq.size) / max(iq.size, 1)
+    if not np.array_equal(pin.difference(model, q_a, q_b)[iv], (q_b - q_a)[iq]):
+        return None
+    J = selection(iv, robot.nv)
+    J.setflags(write=False)
+    everything = iq.size == robot.nq and np.array_equal(iq, np.arange(robot.nq))
+    return (None if everything else iq), J
 
 
 class JointRangeTask(Task):
