@@ -178,3 +178,38 @@ def test_a_level_with_zero_rows_is_accepted_and_is_trivially_satisfied():
     sol = hqp.solve([empty, GOOD])
     assert sol.level("obstacles").status == "satisfied"
     np.testing.assert_allclose(sol.x, 1.0)
+
+
+@pytest.mark.parametrize(
+    ("arrays", "message"),
+    [
+        ((np.array([[1.0, np.nan, 0.0]]), np.zeros(1), None, None, None), "A has a non-finite"),
+        ((np.eye(3), np.array([0.0, np.inf, 0.0]), None, None, None), "b has a non-finite"),
+        ((None, None, np.array([[np.inf, 0.0, 0.0]]), np.zeros(1), np.ones(1)), "C has a non"),
+        ((None, None, np.eye(3)[:1], np.array([np.nan]), np.ones(1)), "lower has a NaN"),
+    ],
+)
+@pytest.mark.parametrize(
+    "how",
+    [
+        {"backend": "hqp", "kernel": "compiled"},
+        {"backend": "hqp", "kernel": "python"},
+        {"backend": "extended"},
+        {"backend": "priority_dls"},
+    ],
+)
+def test_a_level_whose_finite_check_was_deferred_gets_the_same_error_from_every_solve(
+    arrays, message, how
+):
+    # A controller's tick builds its levels with check=False: hqp.solve checks
+    # them (the compiled kernel as it reads them), with the error from_rows gives.
+    with pytest.raises(hqp.InvalidLevelError, match=f"level 'hand': {message}"):
+        hqp.Level.from_rows(*arrays, name="hand")
+    deferred = hqp.Level.from_rows(*arrays, name="hand", check=False)
+    with pytest.raises(hqp.InvalidLevelError, match=f"level 'hand': {message}"):
+        hqp.solve([GOOD, deferred], **how)
+    # A finite deferred level solves as a checked one does, to the last bit.
+    finite = [np.nan_to_num(a, nan=0.5, posinf=2.0) if a is not None else None for a in arrays]
+    a = hqp.solve([GOOD, hqp.Level.from_rows(*finite, name="hand")], **how)
+    b = hqp.solve([GOOD, hqp.Level.from_rows(*finite, name="hand", check=False)], **how)
+    np.testing.assert_array_equal(a.x, b.x)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -127,6 +128,7 @@ class Level:
         upper: np.ndarray | None,
         *,
         name: str | None = None,
+        check: bool = True,
     ) -> Level:
         """A level from arrays a caller built itself with the right shapes (the control tick).
 
@@ -136,22 +138,23 @@ class Level:
         pass arrays nobody else writes to. For anything else use the
         constructor, which validates and copies.
 
+        Args:
+            A: Equality rows (m, n), or ``None``.
+            b: Their targets (m,), or ``None`` with ``A``.
+            C: Inequality rows (p, n), or ``None``.
+            lower: Their lower bounds (p,), ``-inf`` allowed, or ``None`` with ``C``.
+            upper: Their upper bounds (p,), ``+inf`` allowed, or ``None`` with ``C``.
+            name: The level's name in results and errors.
+            check: ``False`` defers the finite check to :func:`hqp.solve`, for
+                levels that go straight to it: the compiled kernel checks every
+                entry as it reads the arrays, and every other path runs this
+                check first (:func:`check_deferred`). The error is the same.
+
         Raises:
             InvalidLevelError: A non-finite entry (naming the level and the array).
         """
-        # A NaN or inf entry makes an array's sum of squares NaN or inf (a NaN
-        # bound makes it NaN, an infinite one only inf): the element-wise
-        # check, and the label, only then (or when a square overflows). The
-        # sum of squares is one BLAS dot (np.vdot), cheaper than np.add.reduce.
-        sq = np.vdot
-        if (
-            (A is not None and not math.isfinite(sq(A, A)))
-            or (b is not None and not math.isfinite(sq(b, b)))
-            or (C is not None and not math.isfinite(sq(C, C)))
-            or (lower is not None and math.isnan(sq(lower, lower)))
-            or (upper is not None and math.isnan(sq(upper, upper)))
-        ):
-            _check_rows(name, A, b, C, lower, upper)
+        if check:
+            _check_finite(name, A, b, C, lower, upper)
         self = object.__new__(cls)
         # The fields straight into the instance dict (a frozen dataclass's
         # __setattr__ refuses them; object.__setattr__ per field costs more).
@@ -163,6 +166,8 @@ class Level:
         d["upper"] = upper
         d["name"] = name
         d["n"] = (A if A is not None else C).shape[1]
+        if not check:
+            d[_DEFERRED] = True
         return self
 
     @property
@@ -190,6 +195,46 @@ class Level:
     def __repr__(self) -> str:
         label = "" if self.name is None else f"{self.name!r}, "
         return f"Level({label}n={self.n}, eq={self.n_eq}, ineq={self.n_ineq})"
+
+
+#: Key in a level's ``__dict__`` of a finite check deferred by ``from_rows(check=False)``.
+_DEFERRED = "_finite_check_deferred"
+
+
+def check_deferred(levels: Sequence[Level]) -> None:
+    """Run the finite check that :meth:`Level.from_rows` deferred (``check=False``), if any.
+
+    Raises:
+        InvalidLevelError: A non-finite entry (naming the level and the array).
+    """
+    for level in levels:
+        d = level.__dict__
+        if _DEFERRED in d:
+            _check_finite(d["name"], d["A"], d["b"], d["C"], d["lower"], d["upper"])
+
+
+def _check_finite(
+    name: str | None,
+    A: np.ndarray | None,
+    b: np.ndarray | None,
+    C: np.ndarray | None,
+    lower: np.ndarray | None,
+    upper: np.ndarray | None,
+) -> None:
+    """:meth:`Level.from_rows`'s finite check (see there)."""
+    # A NaN or inf entry makes an array's sum of squares NaN or inf (a NaN
+    # bound makes it NaN, an infinite one only inf): the element-wise
+    # check, and the label, only then (or when a square overflows). The
+    # sum of squares is one BLAS dot (np.vdot), cheaper than np.add.reduce.
+    sq = np.vdot
+    if (
+        (A is not None and not math.isfinite(sq(A, A)))
+        or (b is not None and not math.isfinite(sq(b, b)))
+        or (C is not None and not math.isfinite(sq(C, C)))
+        or (lower is not None and math.isnan(sq(lower, lower)))
+        or (upper is not None and math.isnan(sq(upper, upper)))
+    ):
+        _check_rows(name, A, b, C, lower, upper)
 
 
 def _check_rows(

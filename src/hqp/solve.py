@@ -27,7 +27,7 @@ from hqp.errors import (
     InvalidOptionError,
     UnknownBackendError,
 )
-from hqp.level import Level
+from hqp.level import Level, check_deferred
 from hqp.qp import DEFAULT_SOLVER, check_solver
 from hqp.solution import LevelResult, LevelStatus, Solution
 from hqp.warm_start import WarmStart, _check_warm_start
@@ -149,10 +149,17 @@ def solve(
             if type(fallback) is not str or fallback not in qpsolvers.available_solvers:
                 fallback = check_solver(fallback)
             # Levels, damping, phi_dot and fallback are checked: not again in there.
-            x, methods, solvers, times, failed, minimum_norm, partial = (
-                kernel_module._solve_checked(levels, lam, phi, fallback, warm_start)
-            )
+            # The kernel checks every entry is finite as it reads the arrays: a
+            # level whose check was deferred gets its own error only if it fails.
+            try:
+                x, methods, solvers, times, failed, minimum_norm, partial = (
+                    kernel_module._solve_checked(levels, lam, phi, fallback, warm_start)
+                )
+            except ValueError:
+                check_deferred(levels)
+                raise
         else:
+            check_deferred(levels)
             qp_solver = check_solver(DEFAULT_SOLVER if solver is None else solver)
             with blas_threads(levels[0].n):
                 cascade = solve_cascade(levels, solver=qp_solver, damping=lam, phi_dot=phi)
@@ -186,6 +193,7 @@ def solve(
         )
         return Solution(x, results, backend, qp_solver, elapsed, tolerance, tuple(notes), partial)
 
+    check_deferred(levels)
     method = _projector_method(backend, levels, damping, priority_weights, alpha, phi)
     t0 = time.perf_counter()
     with blas_threads(levels[0].n):

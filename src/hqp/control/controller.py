@@ -223,7 +223,9 @@ def _velocity(
     if options.obstacle_formula is not None:
         return _formula_velocity(order, tick, options), None
     projector = options.backend != "hqp"
-    levels = build_levels(order, tick, projector=projector, objectives=objectives)
+    # The levels go straight to hqp.solve, which checks they are finite
+    # (the compiled kernel as it reads them): no second check here.
+    levels = build_levels(order, tick, projector=projector, objectives=objectives, check=False)
     kwargs: dict[str, Any] = {}
     if options.backend == "hqp":
         if options.solver is not None:

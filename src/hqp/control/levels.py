@@ -32,6 +32,7 @@ def build_level(
     *,
     projector: bool = False,
     objectives: dict[str, Objective] | None = None,
+    check: bool = True,
 ) -> Level:
     """One level from its entries' rows at ``tick`` (zero rows allowed).
 
@@ -42,6 +43,9 @@ def build_level(
             rows where they have them (:meth:`hqp.tasks.Limit.escape_objective`).
         objectives: If given, each task's own (unweighted) rows are stored
             in it by task name.
+        check: ``False`` for levels that go straight to :func:`hqp.solve`,
+            which then checks that every entry is finite (see
+            :meth:`hqp.Level.from_rows`).
     """
     A: list[np.ndarray] = []
     b: list[np.ndarray] = []
@@ -88,7 +92,7 @@ def build_level(
         Am, bm = np.zeros((0, nv)), np.zeros(0)
     # The rows come from the stack's own entries, in the right shapes: one
     # finite check instead of the constructor's validation and copies.
-    return Level.from_rows(Am, bm, Cm, lom, him, name=name)
+    return Level.from_rows(Am, bm, Cm, lom, him, name=name, check=check)
 
 
 def build_levels(
@@ -97,6 +101,10 @@ def build_levels(
     *,
     projector: bool = False,
     objectives: dict[str, Objective] | None = None,
+    check: bool = True,
 ) -> list[Level]:
     """The levels of ``order`` (highest priority first) at ``tick`` (see :func:`build_level`)."""
-    return [build_level(items, tick, projector=projector, objectives=objectives) for items in order]
+    return [
+        build_level(items, tick, projector=projector, objectives=objectives, check=check)
+        for items in order
+    ]
