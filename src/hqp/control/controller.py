@@ -423,8 +423,9 @@ def _report(
     d_min = math.inf
     for level in order:
         for item in level:
+            # Only tasks have objectives, and names are unique in a stack.
             obj = None if objectives is None else objectives.get(item.name)
-            if obj is not None and obj.error is not None and isinstance(item, Task):
+            if obj is not None and obj.error is not None:
                 e = obj.error
                 errors[item.name] = math.sqrt(e @ e)
                 continue

@@ -26,6 +26,22 @@ def level_name(items: Sequence[StackItem]) -> str:
     return " + ".join(t.name for t in items)
 
 
+#: Task or Limit, by type of stack entry: an ABC's isinstance costs ~0.4 µs an entry a tick.
+_ROLES: dict[type, type] = {}
+
+
+def _role(item: StackItem) -> type:
+    """``Task`` or ``Limit`` for ``item`` (kept by type), or :class:`InvalidHierarchyError`."""
+    if isinstance(item, Task):
+        role: type = Task
+    elif isinstance(item, Limit):
+        role = Limit
+    else:
+        raise InvalidHierarchyError(f"{item!r} is neither an hqp.tasks.Task nor an hqp.tasks.Limit")
+    _ROLES[type(item)] = role
+    return role
+
+
 def build_level(
     items: Sequence[StackItem],
     tick: Tick,
@@ -53,7 +69,10 @@ def build_level(
     lo: list[np.ndarray] = []
     hi: list[np.ndarray] = []
     for item in items:
-        if isinstance(item, Task):
+        role = _ROLES.get(type(item))
+        if role is None:
+            role = _role(item)
+        if role is Task:
             obj = item.objective(tick)
             if objectives is not None:
                 objectives[item.name] = obj
@@ -65,10 +84,6 @@ def build_level(
                 A.append(obj.A)
                 b.append(obj.b)
             continue
-        if not isinstance(item, Limit):
-            raise InvalidHierarchyError(
-                f"{item!r} is neither an hqp.tasks.Task nor an hqp.tasks.Limit"
-            )
         escape = item.escape_objective(tick) if projector else None
         if escape is not None:
             A.append(escape.A)

@@ -137,6 +137,8 @@ class Obstacle:
             twist = np.array(twist, dtype=float)
             twist.setflags(write=False)
         # One assignment: readers see the old or the new state, never a mix.
+        # (coal transform, centre (3,), pose, twist (6,) or STILL), all read-only;
+        # RobotState's distance queries read the tuple as it is.
         self._posed = (tf, centre, pin.SE3(M), twist)
 
     @property
@@ -239,11 +241,6 @@ class Obstacle:
     def rotation(self) -> np.ndarray:
         """Rotation (3, 3) of the obstacle frame in the world frame, a copy."""
         return np.array(self._posed[2].rotation)
-
-    def _snapshot(self) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
-        """``(pose, centre, twist)`` read together (see the module docstring)."""
-        _, centre, pose, twist = self._posed
-        return pose, centre, twist
 
     def __repr__(self) -> str:
         p = np.round(self._posed[1], 4).tolist()

@@ -67,6 +67,7 @@ _REFERENCES = (pin.LOCAL, pin.WORLD, pin.LOCAL_WORLD_ALIGNED)
 _FRAME_MODES = {"position": 0, "orientation": 1, "pose": 2}
 
 
+_MISSING = object()
 _STILL_TERMS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
@@ -634,11 +635,10 @@ class RobotState:
         key = ("distance arrays", *map(id, obstacles), md, bodies)
         memo = self._memo
         self._live()
-        try:
-            return memo[key]
-        except KeyError:
+        value = memo.get(key, _MISSING)  # a miss every tick: no KeyError raised and caught
+        if value is _MISSING:
             value = memo[key] = self._distance_arrays(obstacles, md, self._bodies(bodies))
-            return value
+        return value
 
     def _distance_arrays(
         self, obstacles: Sequence[Obstacle], md: float, idx: np.ndarray
@@ -647,7 +647,8 @@ class RobotState:
         if len(idx) == 0 or not obstacles:
             return None
         index = self._robot.bodies
-        snapshots = [ob._snapshot() for ob in obstacles]
+        # Each obstacle's (transform, centre, pose, twist), committed together.
+        posed = [ob._posed for ob in obstacles]
         m = len(obstacles)
         world = self._world(ws, obstacles if isinstance(obstacles, tuple) else tuple(obstacles))
         # Candidate pairs, index body * m + obstacle. Computing every pair in C++
@@ -662,7 +663,7 @@ class RobotState:
             else self.PREFILTER_PAIRS_COMPILED
         )
         if len(idx) * m > prefilter and not (math.isinf(md) and md > 0):
-            m_centres = np.array([c for _, c, _ in snapshots])
+            m_centres = np.array([p[1] for p in posed])
             centres = self._geometry_centres()[idx]
             diff = centres[:, None, :] - m_centres[None, :, :]
             limit = (
@@ -681,26 +682,27 @@ class RobotState:
         found = world.rows(
             self._robot.model,
             ws.data,
-            [M for M, _, _ in snapshots],
+            [p[2] for p in posed],
             pairs,
             md,
             index.local_centres,
             index.radii,
         )
         if found is None:  # the numpy reference
+            snapshots = [(p[2], p[1], p[3]) for p in posed]
             found = self._distance_arrays_python(world, snapshots, pairs, md)
         if found is None or found[2].size == 0:
             return None
         body_of, obstacle_of, d, P, Q, N, rows = found
         K = d.size
-        moving = [o for o, (_, _, twist) in enumerate(snapshots) if twist is not STILL]
+        moving = [o for o, p in enumerate(posed) if p[3] is not STILL]
         if not moving:  # every pair's V and n_oᵀ v_o are zero: shared read-only zeros
             V, approach = _still_terms(K)
         else:
             # The velocity of each obstacle's closest point: v + ω × (p − o).
             V = np.zeros((K, 3))
             for o in moving:
-                _, centre_o, twist = snapshots[o]
+                _, centre_o, _, twist = posed[o]
                 sel = obstacle_of == o
                 V[sel] = twist[:3] + np.cross(twist[3:], Q[sel] - centre_o)
             approach = np.einsum("ij,ij->i", N, V)

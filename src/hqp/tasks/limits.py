@@ -75,6 +75,8 @@ class JointLimit(Limit):
         # Every joint bounded (an arm): the position rows need no -inf/+inf fill.
         self._all_bounded = bool(bounded.all())
         self._iq = robot.joint_position_indices[bounded]
+        # Every coordinate of q bounded, in order (an arm): q itself, not a gathered copy.
+        self._iq_all = bool(np.array_equal(self._iq, np.arange(self._nq)))
         self._lo = robot.position_lower[self._iq] + margin
         self._hi = robot.position_upper[self._iq] - margin
         self._vmax = robot.velocity_limit[self._iv] if velocity else np.full(self._iv.size, np.inf)
@@ -127,7 +129,7 @@ class JointLimit(Limit):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """:meth:`bounds` at ``q_full`` for a checked ``dt`` (a tick's)."""
         rate = 1.0 / dt if self.gain is None else self.gain
-        q = q_full[self._iq]
+        q = q_full if self._iq_all else q_full[self._iq]
         if self._all_bounded:
             lo_pos = rate * (self._lo - q)
             hi_pos = rate * (self._hi - q)
@@ -204,6 +206,9 @@ class JointLimit(Limit):
 
     def violation(self, state: RobotState) -> float:
         """Largest distance of a joint outside its range (rad or m; 0 when all are inside)."""
-        q = state.q[self._iq]
-        outside = np.maximum(self._lo - q, 0.0) + np.maximum(q - self._hi, 0.0)
-        return float(outside.max()) if outside.size else 0.0
+        q = state.q if self._iq_all else state.q[self._iq]
+        if not q.size:
+            return 0.0
+        # lo < hi: a joint is outside on one side at most. A few joints: the
+        # largest gap in Python floats costs less than numpy's reductions.
+        return max(0.0, max((self._lo - q).tolist()), max((q - self._hi).tolist()))
