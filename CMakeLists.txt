@@ -65,7 +65,7 @@ find_library(HQP_BOOST_PYTHON
 if(pinocchio_FOUND AND TARGET pinocchio::pinocchio_collision AND HQP_BOOST_PYTHON)
   message(STATUS "hqp: distance kernel against Pinocchio ${pinocchio_VERSION} (${pinocchio_DIR})")
   nanobind_add_module(_distances NOMINSIZE ${HQP_STRIP} src/cpp/robots/distances.cpp
-    src/cpp/robots/frames.cpp)
+    src/cpp/robots/frames.cpp src/cpp/robots/limits.cpp)
   target_link_libraries(_distances PRIVATE pinocchio::pinocchio_collision ${HQP_BOOST_PYTHON})
   target_compile_options(_distances PRIVATE $<$<CONFIG:Release>:-O3>)
   target_compile_definitions(_distances PRIVATE EIGEN_NO_DEBUG)

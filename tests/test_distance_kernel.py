@@ -387,3 +387,46 @@ def test_a_frame_error_of_an_unknown_mode_frame_or_target_type_is_refused(kernel
     e, J = state.frame_error(r.ee_frame, target)
     np.testing.assert_allclose(e, 0.0, atol=1e-15)
     assert J.shape == (6, r.nv)
+
+
+@pytest.mark.parametrize("name", ["panda", "kinova", "g1", "solo12", "planar"])
+def test_the_kernels_joint_velocity_box_and_violation_are_the_references_to_the_last_bit(
+    kernel, name
+):
+    # kinova: continuous joints (no position rows); g1, solo12: a floating base.
+    # Configurations inside, on and far outside the limits (there the position
+    # bound wins over the velocity limit), with and without velocity limits.
+    r = robot(name)
+    rng = np.random.default_rng(3)
+    limits = [
+        T.JointLimit(r),
+        T.JointLimit(r, gain=2.0),
+        T.JointLimit(r, velocity=False, margin=0.0),
+    ]
+    lo, hi = r.position_lower, r.position_upper
+    finite = np.isfinite(lo) & np.isfinite(hi) & r.limited
+    position_wins = 0  # rows where the position bound overrides the velocity limit
+    for trial in range(40):
+        q = r.random_configuration(rng)
+        if trial % 3 == 1:  # some joints outside their range, a few far outside
+            span = np.where(finite, hi - lo, 0.0)
+            q = np.where(finite & (rng.random(r.nq) < 0.4), q + span * rng.normal(0, 0.6, r.nq), q)
+        elif trial % 3 == 2:  # some joints exactly on a limit
+            q = np.where(
+                finite & (rng.random(r.nq) < 0.4), np.where(rng.random(r.nq) < 0.5, lo, hi), q
+            )
+        q = pin.normalize(r.model, q)
+        for limit in limits:
+            out = []
+            for choice in ("python", "compiled"):
+                kernel(choice)
+                state = r.state(q)
+                lower, upper = limit.bounds(state, dt=0.01)
+                out.append((lower, upper, limit.violation(state)))
+            (lo_py, up_py, v_py), (lo_c, up_c, v_c) = out
+            np.testing.assert_array_equal(lo_c, lo_py)
+            np.testing.assert_array_equal(up_c, up_py)
+            assert v_c == v_py
+            assert np.all(lo_c <= up_c)
+            position_wins += int(np.sum(lo_c > r.velocity_limit[limit.velocity_indices]))
+    assert position_wins > 3

@@ -325,7 +325,8 @@ nb::tuple self_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_
 NB_MODULE(_distances, m) {
   m.doc() =
       "The robots layer's compiled kernel (Pinocchio + coal, C++): closest points and distance "
-      "rows of robot-obstacle and self pairs, and frame errors with their Jacobians.";
+      "rows of robot-obstacle and self pairs, frame errors with their Jacobians, and joint "
+      "limits' velocity boxes.";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   m.attr("COAL_VERSION") = COAL_VERSION;
   m.attr("BOOST_VERSION") = BOOST_VERSION;
@@ -342,4 +343,5 @@ NB_MODULE(_distances, m) {
         "(ints, floats): a | b, and d | P | Q | N | J, of the candidate self pairs within "
         "max_distance, in candidate order; see hqp.robots.state.RobotState.self_distances.");
   hqp_robots::register_frames(m);
+  hqp_robots::register_limits(m);
 }

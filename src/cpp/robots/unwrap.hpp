@@ -25,7 +25,9 @@ T& unwrap(nanobind::handle obj, const char* what) {
   return *static_cast<T*>(p);
 }
 
-// Registers frame_rows (src/cpp/robots/frames.cpp) in the module.
+// Register frame_rows (src/cpp/robots/frames.cpp) and joint_bounds
+// (src/cpp/robots/limits.cpp) in the module.
 void register_frames(nanobind::module_& m);
+void register_limits(nanobind::module_& m);
 
 }  // namespace hqp_robots

@@ -63,6 +63,8 @@ def build_level(
             which then checks that every entry is finite (see
             :meth:`hqp.Level.from_rows`).
     """
+    if len(items) == 1:  # the usual level: its entry's rows as they are
+        return _single_entry_level(items[0], tick, projector, objectives, check)
     A: list[np.ndarray] = []
     b: list[np.ndarray] = []
     C: list[np.ndarray] = []
@@ -108,6 +110,33 @@ def build_level(
     # The rows come from the stack's own entries, in the right shapes: one
     # finite check instead of the constructor's validation and copies.
     return Level.from_rows(Am, bm, Cm, lom, him, name=name, check=check)
+
+
+def _single_entry_level(
+    item: StackItem,
+    tick: Tick,
+    projector: bool,
+    objectives: dict[str, Objective] | None,
+    check: bool,
+) -> Level:
+    """:func:`build_level` of one entry (no lists to join; the level's name is the entry's)."""
+    role = _ROLES.get(type(item))
+    if role is None:
+        role = _role(item)
+    if role is Task:
+        obj = item.objective(tick)
+        if objectives is not None:
+            objectives[item.name] = obj
+        A, b = obj.A, obj.b
+        if item.weight != 1.0:
+            w = math.sqrt(item.weight)
+            A, b = w * A, w * b
+        return Level.from_rows(A, b, None, None, None, name=item.name, check=check)
+    escape = item.escape_objective(tick) if projector else None
+    if escape is not None:
+        return Level.from_rows(escape.A, escape.b, None, None, None, name=item.name, check=check)
+    con = item.constraint(tick)
+    return Level.from_rows(None, None, con.C, con.lower, con.upper, name=item.name, check=check)
 
 
 def build_levels(

@@ -8,6 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 from hqp._checks import as_vector, non_negative, positive
 from hqp.errors import InvalidOptionError
 from hqp.robots import Robot, RobotState
+from hqp.robots.distances import distance_kernel_in_use
 
 from .base import Constraint, Limit, Tick, selection
 
@@ -97,6 +98,17 @@ class JointLimit(Limit):
             self.acceleration = a
         self._S = selection(self._iv, self._nv)
         self._S.setflags(write=False)
+        # One entry a row for the robots kernel's joint_bounds: the row's index
+        # in q (-1: no position limits) and its (margined) position limits.
+        rows = self._iv.size
+        self._rows_iq = np.full(rows, -1, dtype=np.int64)
+        self._rows_iq[bounded] = self._iq
+        self._rows_lo = np.full(rows, -np.inf)
+        self._rows_lo[bounded] = self._lo
+        self._rows_hi = np.full(rows, np.inf)
+        self._rows_hi[bounded] = self._hi
+        # (q, violation) of the last compiled bounds: violation() of that q reads it.
+        self._last_violation: tuple[np.ndarray, float] | None = None
 
     def validate(self, robot: Robot) -> None:
         """The robot must have the model this limit was built for (same nq, nv)."""
@@ -129,6 +141,16 @@ class JointLimit(Limit):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """:meth:`bounds` at ``q_full`` for a checked ``dt`` (a tick's)."""
         rate = 1.0 / dt if self.gain is None else self.gain
+        if self.acceleration is None:
+            kernel = distance_kernel_in_use()
+            if kernel is not None:  # the same arithmetic, and the violation, in one call
+                lower, upper = np.empty(self._iv.size), np.empty(self._iv.size)
+                violation = kernel.joint_bounds(  # type: ignore[attr-defined]
+                    q_full, self._rows_iq, self._rows_lo, self._rows_hi, self._vmax, rate,
+                    lower, upper,
+                )  # fmt: skip
+                self._last_violation = (q_full, violation)
+                return lower, upper
         q = q_full if self._iq_all else q_full[self._iq]
         if self._all_bounded:
             lo_pos = rate * (self._lo - q)
@@ -206,7 +228,11 @@ class JointLimit(Limit):
 
     def violation(self, state: RobotState) -> float:
         """Largest distance of a joint outside its range (rad or m; 0 when all are inside)."""
-        q = state.q if self._iq_all else state.q[self._iq]
+        last = self._last_violation
+        q = state.q
+        if last is not None and last[0] is q:  # the bounds of this q (read-only) found it
+            return last[1]
+        q = q if self._iq_all else q[self._iq]
         if not q.size:
             return 0.0
         # lo < hi: a joint is outside on one side at most. A few joints: the
