@@ -460,7 +460,8 @@ def _describe_fault(error: BaseException | None, backend: str) -> str:
 
 def _integrate(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], dt: float):
     """``q ⊕ v dt`` (``pinocchio.integrate``) for a checked ``q`` and a solver's ``v``."""
-    return np.asarray(pin.integrate(robot.model, q, v * dt), dtype=float)
+    q_next = pin.integrate(robot.model, q, v * dt)
+    return q_next if type(q_next) is np.ndarray else np.asarray(q_next, dtype=float)
 
 
 def _order_names(order: Levels) -> tuple[tuple[str, ...], ...]:
@@ -772,7 +773,8 @@ class Controller:
             if policy == "raise":
                 raise
             return None, None, 1.0, _describe_fault(error, self._options.backend), error
-        if not np.isfinite(v).all():
+        # A finite v·v proves every entry finite (one call); else the entries decide.
+        if not math.isfinite(v @ v) and not np.isfinite(v).all():
             fault = _describe_fault(None, self._options.backend)
             if policy == "raise":
                 raise NonFiniteResultError(fault)

@@ -708,8 +708,10 @@ class RobotState:
             approach = np.einsum("ij,ij->i", N, V)
             V.setflags(write=False)
             approach.setflags(write=False)
-        for a in (d, body_of, obstacle_of):
-            a.setflags(write=False)  # no-op on the kernel's views
+        if not d.flags.writeable:  # the kernel's read-only views
+            return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V, approach)
+        for a in (d, body_of, obstacle_of, P, Q, N, rows):
+            a.setflags(write=False)
         return PairArrays(body_of, obstacle_of, d, P, Q, N, rows, V, approach)
 
     def _distance_arrays_python(

@@ -200,12 +200,16 @@ class Task(StackItem):
     def objective(self, tick: Tick) -> Objective:
         """The rows ``J q̇ = ẋ* + gain · e`` at this tick."""
         e, J = self.error_and_jacobian(tick.state)
-        e = np.asarray(e, dtype=float)
+        # Float arrays already (the built-in tasks'): no np.asarray call.
+        if type(e) is not np.ndarray or e.dtype != np.float64:
+            e = np.asarray(e, dtype=float)
+        if type(J) is not np.ndarray or J.dtype != np.float64:
+            J = np.asarray(J, dtype=float)
         b = self.gain * e
         xd = self.feedforward(tick.state)
         if xd is not None:
             b = b + xd
-        return Objective(np.asarray(J, dtype=float), b, e)
+        return Objective(J, b, e)
 
     def error_norm(self, state: RobotState) -> float:
         """``||e||₂``, the figure reported per task by the controller and IK."""
