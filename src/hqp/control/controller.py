@@ -412,17 +412,26 @@ def _scale_into(v: NDArray[np.float64], limit: Limit, tick: Tick) -> NDArray[np.
 
 
 def _report(
-    order: Levels, state: RobotState, objectives: Mapping[str, Objective] | None = None
+    order: Levels,
+    state: RobotState,
+    objectives: Mapping[str, Objective] | None = None,
+    norms: Mapping[str, float] | None = None,
 ) -> tuple[dict[str, float], float]:
     """Every entry's figure (task error, limit violation) and the smallest watched distance.
 
     A task whose rows this tick already carry its error reports ``||e||`` from
-    them (``Task.measure`` would compute the error a second time).
+    them (``Task.measure`` would compute the error a second time), or from
+    ``norms`` (the priority guard's, of the same rows) when it has it.
     """
     errors: dict[str, float] = {}
     d_min = math.inf
     for level in order:
         for item in level:
+            if norms:
+                norm = norms.get(item.name)
+                if norm is not None:
+                    errors[item.name] = norm
+                    continue
             # Only tasks have objectives, and names are unique in a stack.
             obj = None if objectives is None else objectives.get(item.name)
             if obj is not None and obj.error is not None:
@@ -732,7 +741,7 @@ class Controller:
                     "hqp.Controller: recovered after %d faulty tick(s)", self._fault_ticks
                 )
                 self._fault_ticks = 0
-            errors, d_min = _report(order, state, objectives)
+            errors, d_min = _report(order, state, objectives, self._guard.error_norms())
         else:
             v = _brake(order, self.robot, v_prev, self.dt)
             self._guard.reset()

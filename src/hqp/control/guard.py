@@ -42,7 +42,7 @@ rule, with the reversal as the sign of a failed step).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,17 +56,19 @@ from hqp.tasks.stack import Levels
 __all__ = ["PriorityGuard"]
 
 _KERNEL_SOLVER: str | None = None
+_SCALED_STEPS: Callable[..., list[float]] = None  # type: ignore[assignment]  # hqp._cascade's, once built
 
 
 def _kernel_solver() -> str:
     """The ``Solution.solver`` of the compiled kernel's solutions ("" when it is not built)."""
-    global _KERNEL_SOLVER
+    global _KERNEL_SOLVER, _SCALED_STEPS
     if _KERNEL_SOLVER is None:
         _KERNEL_SOLVER = ""
         if compiled_kernel_available():
+            from hqp import _cascade
             from hqp.backends.compiled import KERNEL_SOLVER
 
-            _KERNEL_SOLVER = KERNEL_SOLVER
+            _KERNEL_SOLVER, _SCALED_STEPS = KERNEL_SOLVER, _cascade.scaled_steps
     return _KERNEL_SOLVER
 
 
@@ -97,6 +99,7 @@ class PriorityGuard:
         self._predicted = {}
         self._goals: list[tuple[int, Task]] = []  # the order's goal tasks and their levels
         self._order: Levels | None = None
+        self._norms: dict[str, float] = {}  # ||e|| of the goal tasks record() saw this tick
 
     def reset(self) -> None:
         """Forget the trust and the predictions (after a switch of order or options)."""
@@ -107,6 +110,14 @@ class PriorityGuard:
         self._predicted = {}
         self._goals = []
         self._order = None
+        self._norms = {}
+
+    def error_norms(self) -> Mapping[str, float]:
+        """``||e||`` per goal task whose rows carried their error, from the last :meth:`record`.
+
+        The controller's report reads them instead of computing them again.
+        """
+        return self._norms
 
     @property
     def damping_factors(self) -> tuple[float, ...]:
@@ -182,14 +193,13 @@ class PriorityGuard:
         self, x: NDArray[np.float64], partial: NDArray[np.float64], scales: list[float]
     ) -> NDArray[np.float64]:
         """:meth:`velocity` in one call of the compiled kernel's ``scaled_steps``."""
-        from hqp import _cascade  # the solution came from it: it is built
-
+        scaled_steps = _SCALED_STEPS  # set by _kernel_solver(), which named the solution's kernel
         levels = partial.shape[0]
         if len(self._mu) < levels:
             self._mu += [1.0] * (levels - len(self._mu))
         steps = np.empty_like(partial)
         v = np.empty_like(x)
-        mu = _cascade.scaled_steps(
+        mu = scaled_steps(
             partial, x, scales, self._steps, self._mu[:levels], self.max_damping_factor, steps, v
         )
         self._mu[:levels] = mu
@@ -228,6 +238,7 @@ class PriorityGuard:
     ) -> None:
         """Keep each goal task's Jacobian and the lower levels' share of ``v`` for the next tick."""
         self._predicted = {}
+        self._norms = norms = {}
         if solution is None or not solution.partial_array.shape[0] or order is not self._order:
             return
         partial = solution.partial_array
@@ -240,11 +251,11 @@ class PriorityGuard:
             if j != last_j:
                 lower, last_j = v - partial[j], j
             if obj.error is not None:
-                e = obj.error
+                norm = norms[task.name] = math.sqrt(obj.error @ obj.error)
             else:
                 xd = task.feedforward(state)
                 e = (obj.b - (0.0 if xd is None else xd)) / task.gain
-            norm = math.sqrt(float(e @ e))
+                norm = math.sqrt(float(e @ e))
             # Below the floor a goal counts as met, whatever moves below it.
             allowed = math.inf if norm <= self.floor else self.share * task.gain * dt * norm
             self._predicted[task.name] = (j, obj.A, lower, allowed)
