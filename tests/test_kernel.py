@@ -637,7 +637,16 @@ def test_arrays_in_fortran_order_strided_views_and_other_dtypes_give_the_same_x(
     base = _cascade.Kernel().solve(_arrays(levels), 0.0, False, None)[0]
     fortran = _map_arrays(levels, np.asfortranarray)
     strided = _map_arrays(levels, lambda a: np.repeat(a, 2, axis=-1)[..., ::2])
-    for variant in (fortran, strided):
+
+    def read_only(a):
+        a = a.copy()
+        a.setflags(write=False)
+        return a
+
+    # The same entries through negative strides, or read-only.
+    reversed_ = _map_arrays(levels, lambda a: a[::-1].copy()[::-1])
+    frozen = _map_arrays(levels, read_only)
+    for variant in (fortran, strided, reversed_, frozen):
         np.testing.assert_array_equal(_cascade.Kernel().solve(variant, 0.0, False, None)[0], base)
     as_int = [(np.eye(2, dtype=int), np.array([1, 2]), None, None, None)]
     np.testing.assert_allclose(_cascade.Kernel().solve(as_int, 0.0)[0], [1.0, 2.0])

@@ -6,6 +6,7 @@
 #include <nanobind/stl/vector.h>
 
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -32,10 +33,50 @@ const char* method_name(hqp::Method method) {
   return "none";
 }
 
+// A float64 array read through the buffer protocol (numpy's costs a fraction
+// of an ndarray import through DLPack, which for a read-only array first
+// fails and raises); released with the GIL held, when the call returns.
+class Buffer {
+ public:
+  Buffer() = default;
+  Buffer(const Buffer&) = delete;
+  Buffer& operator=(const Buffer&) = delete;
+  ~Buffer() {
+    if (held_) PyBuffer_Release(&view_);
+  }
+  // Whether obj is a float64 buffer of ndim dimensions with whole-element strides.
+  bool get(PyObject* obj, int ndim) {
+    if (!PyObject_CheckBuffer(obj)) return false;
+    if (PyObject_GetBuffer(obj, &view_, PyBUF_RECORDS_RO) != 0) {
+      PyErr_Clear();
+      return false;
+    }
+    held_ = true;
+    const char* f = view_.format;
+    // Native float64 only ('d', or '<d', '=d', '@d' on this little-endian ABI).
+    const bool native = f != nullptr && (f[0] == '<' || f[0] == '=' || f[0] == '@');
+    const bool is_double = f != nullptr && view_.itemsize == 8 &&
+                           ((f[0] == 'd' && f[1] == 0) || (native && f[1] == 'd' && f[2] == 0));
+    if (!is_double || view_.ndim != ndim) return false;
+    for (int i = 0; i < ndim; ++i) {
+      if (view_.strides[i] % 8 != 0) return false;
+    }
+    return true;
+  }
+  const double* data() const { return static_cast<const double*>(view_.buf); }
+  Eigen::Index shape(int i) const { return Eigen::Index(view_.shape[i]); }
+  Eigen::Index stride(int i) const { return Eigen::Index(view_.strides[i] / 8); }
+
+ private:
+  Py_buffer view_{};
+  bool held_ = false;
+};
+
 // Views the arrays in place (any strides, C or Fortran order); other dtypes
 // and array-likes are converted to float64, which copies.
 struct Parsed {
   std::vector<hqp::LevelInput> levels;
+  std::vector<std::unique_ptr<Buffer>> buffers;  // float64 arrays, viewed in place
   std::vector<Array2> matrices;  // keep converted arrays alive
   std::vector<Array1> vectors;
 };
@@ -69,6 +110,23 @@ Parsed parse(nb::handle levels_obj) {
     for (int i = 0; i < 5; ++i) {
       nb::object entry = item[i];
       if (entry.is_none()) continue;
+      auto buffer = std::make_unique<Buffer>();
+      if (buffer->get(entry.ptr(), (i == 0 || i == 2) ? 2 : 1)) {
+        const Buffer& b = *buffer;
+        if (i == 0 || i == 2) {
+          hqp::StridedMatrix view(b.data(), b.shape(0), b.shape(1),
+                                  Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>(b.stride(1),
+                                                                                b.stride(0)));
+          (i == 0 ? level.A : level.C).emplace(view);
+        } else {
+          hqp::StridedVector view(b.data(), b.shape(0),
+                                  Eigen::InnerStride<Eigen::Dynamic>(b.stride(0)));
+          (i == 1 ? level.b : i == 3 ? level.lower : level.upper).emplace(view);
+        }
+        parsed.buffers.push_back(std::move(buffer));
+        continue;
+      }
+      buffer.reset();  // not a float64 array of that rank: the converting import below
       if (i == 0 || i == 2) {
         Array2 array;
         if (!take(entry, array)) bad_level(k, std::string(names[i]) + " must be a 2-D float array");
