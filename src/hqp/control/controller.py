@@ -24,6 +24,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from hqp._checks import in_interval, non_negative, positive
+from hqp._records import fast_init
 from hqp.errors import InvalidOptionError, NonFiniteResultError, UnknownBackendError
 from hqp.formulas import OBSTACLE_FORMULAS, ObstacleTerms, obstacle_velocity, transition_lambda
 from hqp.level import Level
@@ -174,6 +175,7 @@ class ControlOptions:
         return DEFAULT_CONTROL_DAMPING.get(self.backend)
 
 
+@fast_init
 @dataclass(frozen=True)
 class StepResult:
     """One control step.

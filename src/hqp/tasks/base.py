@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hqp._checks import as_vector, positive
+from hqp._records import fast_init
 from hqp.errors import InvalidOptionError, InvalidTargetError
 from hqp.robots import Robot, RobotState
 
@@ -62,6 +63,7 @@ __all__ = [
 TaskKind = Literal["goal", "regularization", "constraint"]
 
 
+@fast_init
 @dataclass(frozen=True)
 class Tick:
     """What a task reads at one control tick.
@@ -79,6 +81,7 @@ class Tick:
     previous_velocity: NDArray[np.float64] | None = None
 
 
+@fast_init
 @dataclass(frozen=True)
 class Objective:
     """Equality rows ``A q̇ ≈ b`` (nv columns; zero rows allowed).
@@ -95,6 +98,7 @@ class Objective:
     error: NDArray[np.float64] | None = None
 
 
+@fast_init
 @dataclass(frozen=True)
 class Constraint:
     """Inequality rows ``lower ≤ C q̇ ≤ upper`` (nv columns; ±inf bounds allowed)."""
@@ -104,6 +108,7 @@ class Constraint:
     upper: NDArray[np.float64]
 
 
+@fast_init
 @dataclass(frozen=True)
 class Measurement:
     """What a controller reports of one stack entry at one state.
