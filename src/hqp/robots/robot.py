@@ -508,6 +508,15 @@ class Robot:
                 spherical joint's quaternion, a continuous joint's
                 ``(cos, sin)``) whose norm is not 1 within 1e-6.
         """
+        if (
+            type(q) is np.ndarray
+            and q.dtype == np.float64
+            and q.shape == (self.nq,)
+            and not self._unit_blocks
+        ):  # a control loop's own q: one copy and one finite test (as as_vector's)
+            q = q.copy()
+            if math.isfinite(float(np.vdot(q, q))):
+                return q
         what = what or f"{self.name}: q"
         q = as_vector(q, what, error=InvalidConfigurationError, size=self.nq)
         for start, size, joint in self._unit_blocks:

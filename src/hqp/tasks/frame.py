@@ -18,6 +18,8 @@ __all__ = ["FrameMode", "FrameTask", "RelativeFrameTask", "as_se3"]
 FrameMode = Literal["position", "orientation", "pose"]
 _MODES = ("position", "orientation", "pose")
 _SIZE = {"position": 3, "orientation": 3, "pose": 6}
+#: The modes' codes in ``RobotState._frame_error`` (and the robots kernel's frame_rows).
+_CODE = {"position": 0, "orientation": 1, "pose": 2}
 #: The bytes of a mask that selects every axis of the mode.
 _ALL_AXES = {mode: b"\x01" * size for mode, size in _SIZE.items()}
 #: A target rotation may deviate from orthonormal by this much (max |RᵀR − I|).
@@ -161,7 +163,12 @@ class FrameTask(Task):
 
     def _full(self, state: RobotState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Error and Jacobian of every axis of the mode (see ``RobotState.frame_error``)."""
-        return state.frame_error(self.frame, self.target, mode=self.mode)
+        # The frame, target and mode were checked when set: the state's unchecked call
+        # (a mode changed since gets frame_error's own message).
+        code = _CODE.get(self.mode)
+        if code is None:
+            return state.frame_error(self.frame, self.target, mode=self.mode)
+        return state._frame_error(state.robot.frame_id(self.frame), self.target, code)
 
     def error_and_jacobian(
         self, state: RobotState
