@@ -293,6 +293,27 @@ def test_the_compiled_guard_arithmetic_gives_the_numpy_references_velocity_and_d
     assert np.all(np.array(reference.damping_factors) >= 1.0)
 
 
+@pytest.mark.parametrize("shape", [(3, 7), (6, 7), (2, 35)])
+def test_the_compiled_drift_is_the_numpy_expressions_for_any_strides(shape):
+    # PriorityGuard.scales reads the drift ½ dt ||(J(q⁺) − J(q)) r|| from
+    # hqp._cascade.drift_norm when the kernel is built, else from numpy.
+    from hqp import _cascade
+
+    rng = np.random.default_rng(shape[1])
+    for _ in range(50):
+        A, J = rng.standard_normal(shape), rng.standard_normal(shape)
+        r = rng.standard_normal(shape[1])
+        expected = math.sqrt(float(((A - J) @ r) @ ((A - J) @ r)))
+        frozen = J.copy()
+        frozen.setflags(write=False)
+        for a, j, x in ((A, J, r), (np.asfortranarray(A), frozen, np.repeat(r, 2)[::2])):
+            assert _cascade.drift_norm(a, j, x) == pytest.approx(expected, rel=1e-13, abs=1e-15)
+    with pytest.raises(ValueError, match="drift_norm"):
+        _cascade.drift_norm(np.eye(3), np.eye(2), np.ones(3))
+    with pytest.raises(TypeError, match="drift_norm"):
+        _cascade.drift_norm(np.eye(3, dtype=int), np.eye(3), np.ones(3))
+
+
 # ---------------------------------------------------------------------- 5. damping and safety rows
 def test_damping_never_trades_a_well_posed_limit_level_against_the_step_size():
     # A damper asking for 0.3 m/s along a well-conditioned row, then a posture level.
@@ -897,3 +918,25 @@ def test_a_robot_with_every_joint_type_tracks_a_pose_past_a_moving_ball_within_i
         assert np.linalg.norm(q[start : start + size]) == pytest.approx(1.0, abs=1e-12)
     assert step.errors["tool"] < 1e-4
     assert 0.03 - 1e-3 <= d_min < 0.15  # the ball came within d_influence, d_safe held
+
+
+@pytest.mark.parametrize(
+    ("name", "vector_space"),
+    [("panda", True), ("ur5", True), ("planar", True), ("kinova", False), ("g1", False)],
+)
+def test_a_vector_space_robot_integrates_as_q_plus_v_to_the_last_bit(name, vector_space):
+    # kinova's continuous joints are (cos, sin), g1 has a floating base: Lie groups.
+    # The controller integrates a vector-space robot's step as q + v dt.
+    r = robots.load(name)
+    assert r.vector_space is vector_space
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        q = r.random_configuration(rng)
+        v = rng.normal(0, 1.0, r.nv)
+        if vector_space:
+            np.testing.assert_array_equal(q + v, pin.integrate(r.model, q, v))
+    stack = T.Stack([T.JointLimit(r), T.PostureTask(r, r.q0, gain=1.0)])
+    ctrl = control.Controller(r, stack, dt=0.01)
+    q = r.random_configuration(rng)
+    step = ctrl.step(q)
+    np.testing.assert_array_equal(step.q, pin.integrate(r.model, q, step.v * 0.01))

@@ -249,6 +249,24 @@ nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bo
 using In1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using In2 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 
+// ||(A − J_last) r||₂: the priority guard's drift of a goal task, ½ dt times this
+// (hqp.control.guard.PriorityGuard.scales; its numpy expression is the reference).
+double drift_norm(nb::handle A_obj, nb::handle J_obj, nb::handle r_obj) {
+  Buffer A, J, r;
+  if (!A.get(A_obj.ptr(), 2) || !J.get(J_obj.ptr(), 2) || !r.get(r_obj.ptr(), 1)) {
+    throw nb::type_error("drift_norm: A and J_last must be 2-D and r 1-D float64 arrays");
+  }
+  const Eigen::Index m = A.shape(0), n = A.shape(1);
+  if (J.shape(0) != m || J.shape(1) != n || r.shape(0) != n) {
+    throw nb::value_error("drift_norm: A and J_last (m, n) and r (n,) expected");
+  }
+  using Stride2 = Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>;
+  const hqp::StridedMatrix Am(A.data(), m, n, Stride2(A.stride(1), A.stride(0)));
+  const hqp::StridedMatrix Jm(J.data(), m, n, Stride2(J.stride(1), J.stride(0)));
+  const hqp::StridedVector rv(r.data(), n, Eigen::InnerStride<Eigen::Dynamic>(r.stride(0)));
+  return ((Am - Jm) * rv).norm();
+}
+
 std::vector<double> scaled_steps(nb::handle partial_obj, nb::handle x_obj,
                                  const std::vector<double>& scales, nb::handle last_steps,
                                  std::vector<double> mu, double max_factor, nb::handle steps_obj,
@@ -317,6 +335,9 @@ NB_MODULE(_cascade, m) {
            "max_qp_iterations < 0 is automatic; the GIL is released while solving.")
       .def("reset", &hqp::Cascade::reset_warm_start, "Forget the warm-start active sets.");
 
+  m.def("drift_norm", &drift_norm, nb::arg("A"), nb::arg("J_last"), nb::arg("r"),
+        "||(A - J_last) r||_2 of float64 arrays A, J_last (m, n) and r (n,), any strides: the\n"
+        "priority guard's second-order drift of a goal task, over dt/2 (hqp.control.guard).");
   m.def("scaled_steps", &scaled_steps, nb::arg("partial"), nb::arg("x"), nb::arg("scales"),
         nb::arg("last_steps").none(), nb::arg("mu"), nb::arg("max_factor"), nb::arg("steps"),
         nb::arg("v"),

@@ -471,6 +471,8 @@ def _describe_fault(error: BaseException | None, backend: str) -> str:
 
 def _integrate(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], dt: float):
     """``q ⊕ v dt`` (``pinocchio.integrate``) for a checked ``q`` and a solver's ``v``."""
+    if robot.vector_space:  # what pinocchio.integrate computes there, to the last bit
+        return q + v * dt
     q_next = pin.integrate(robot.model, q, v * dt)
     return q_next if type(q_next) is np.ndarray else np.asarray(q_next, dtype=float)
 

@@ -57,11 +57,12 @@ __all__ = ["PriorityGuard"]
 
 _KERNEL_SOLVER: str | None = None
 _SCALED_STEPS: Callable[..., list[float]] = None  # type: ignore[assignment]  # hqp._cascade's, once built
+_DRIFT_NORM: Callable[..., float] | None = None  # hqp._cascade.drift_norm, once found built
 
 
 def _kernel_solver() -> str:
     """The ``Solution.solver`` of the compiled kernel's solutions ("" when it is not built)."""
-    global _KERNEL_SOLVER, _SCALED_STEPS
+    global _KERNEL_SOLVER, _SCALED_STEPS, _DRIFT_NORM
     if _KERNEL_SOLVER is None:
         _KERNEL_SOLVER = ""
         if compiled_kernel_available():
@@ -69,6 +70,7 @@ def _kernel_solver() -> str:
             from hqp.backends.compiled import KERNEL_SOLVER
 
             _KERNEL_SOLVER, _SCALED_STEPS = KERNEL_SOLVER, _cascade.scaled_steps
+            _DRIFT_NORM = _cascade.drift_norm
     return _KERNEL_SOLVER
 
 
@@ -149,6 +151,7 @@ class PriorityGuard:
                 if isinstance(task, Task) and task.kind == "goal"
             ]
         disturbed: dict[int, bool] = {}  # level → whether a goal task of it was disturbed
+        drift_norm = _DRIFT_NORM if _kernel_solver() else None
         for name, (j, J_last, lower, allowed) in self._predicted.items():
             obj = objectives.get(name)
             if obj is None or J_last.shape != obj.A.shape:
@@ -156,8 +159,11 @@ class PriorityGuard:
             # The second-order drift the lower levels' share of the step caused:
             # ½ dt (J(q⁺) − J(q)) r, the change of the Jacobian along the
             # motion applied to the lower levels' part r of the velocity.
-            change = (obj.A - J_last) @ lower
-            drift = 0.5 * dt * math.sqrt(float(change @ change))
+            if drift_norm is not None:  # one compiled call for the three numpy ones
+                drift = 0.5 * dt * drift_norm(obj.A, J_last, lower)
+            else:
+                change = (obj.A - J_last) @ lower
+                drift = 0.5 * dt * math.sqrt(float(change @ change))
             disturbed[j] = disturbed.get(j, False) or drift > allowed
         beta = self._beta
         for j, hit in disturbed.items():

@@ -93,6 +93,20 @@ def _limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return lower, upper, limited
 
 
+def _is_vector_space(model: pin.Model) -> bool:
+    """Whether ``pinocchio.integrate(model, q, v)`` is ``q + v`` (see ``Robot.vector_space``).
+
+    Every joint must have as many coordinates as velocities; confirmed once on
+    a configuration and a velocity, in case a joint type keeps ``nq == nv``
+    without being a vector space.
+    """
+    if model.nq != model.nv or any(j.nq != j.nv for j in model.joints[1:]):
+        return False
+    q = pin.neutral(model)
+    v = 0.25 + 0.5 * np.arange(model.nv) / max(model.nv, 1)
+    return bool(np.array_equal(pin.integrate(model, q, v), q + v))
+
+
 def _joint_dofs(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Velocity indices of the joints (the floating base excluded) and their position bounds.
 
@@ -233,6 +247,7 @@ class Robot:
         self._lower, self._upper, self._limited = readonly(lower), readonly(upper), limited
         self._limited.setflags(write=False)
         self._unit_blocks = _unit_blocks(model)
+        self._vector_space = _is_vector_space(model)
         if velocity_limit is None:
             vlim = np.array(model.velocityLimit, dtype=float)
             vlim[(vlim >= _BIG) | (vlim <= 0.0)] = math.inf
@@ -396,6 +411,16 @@ class Robot:
     def position_upper(self) -> np.ndarray:
         """Upper position bounds (nq,), read-only; see :attr:`position_lower`."""
         return self._upper
+
+    @property
+    def vector_space(self) -> bool:
+        """Whether the configuration space is a vector space: ``q ⊕ v = q + v``, nq = nv.
+
+        True when every joint's configuration is its coordinates (revolute joints
+        with limits, prismatic joints; no floating base, no continuous or spherical
+        joint), as ``pinocchio.integrate`` and ``pinocchio.difference`` then compute.
+        """
+        return self._vector_space
 
     @property
     def limited(self) -> np.ndarray:
