@@ -246,8 +246,6 @@ nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bo
                         lambdas);
 }
 
-using In1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-using In2 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 
 // ||(A − J_last) r||₂: the priority guard's drift of a goal task, ½ dt times this
 // (hqp.control.guard.PriorityGuard.scales; its numpy expression is the reference).
@@ -271,18 +269,24 @@ std::vector<double> scaled_steps(nb::handle partial_obj, nb::handle x_obj,
                                  const std::vector<double>& scales, nb::handle last_steps,
                                  std::vector<double> mu, double max_factor, nb::handle steps_obj,
                                  nb::handle v_obj) {
-  In2 partial;
-  In1 x;
+  // partial is a Solution's read-only view: read through the buffer protocol.
+  Buffer partial, x;
   Out2 steps;
   Out1 v;
-  if (!nb::try_cast(partial_obj, partial, false) || !nb::try_cast(x_obj, x, false) ||
-      !nb::try_cast(steps_obj, steps, false) || !nb::try_cast(v_obj, v, false)) {
+  // C order (the strides of a dimension of extent 1 do not matter, as for numpy).
+  const auto c_order = [](const Buffer& b, int ndim) {
+    if (ndim == 1) return b.shape(0) <= 1 || b.stride(0) == 1;
+    return (b.shape(1) <= 1 || b.stride(1) == 1) && (b.shape(0) <= 1 || b.stride(0) == b.shape(1));
+  };
+  if (!partial.get(partial_obj.ptr(), 2) || !x.get(x_obj.ptr(), 1) || !c_order(partial, 2) ||
+      !c_order(x, 1) || !nb::try_cast(steps_obj, steps, false) ||
+      !nb::try_cast(v_obj, v, false)) {
     throw nb::type_error(
         "scaled_steps: partial, x, steps and v must be C-contiguous float64 arrays "
         "(steps and v writable)");
   }
-  const size_t L = partial.shape(0), n = partial.shape(1);
-  if (L == 0 || x.shape(0) != n || scales.size() != L || mu.size() != L ||
+  const size_t L = size_t(partial.shape(0)), n = size_t(partial.shape(1));
+  if (L == 0 || size_t(x.shape(0)) != n || scales.size() != L || mu.size() != L ||
       steps.shape(0) != L || steps.shape(1) != n || v.shape(0) != n) {
     throw nb::value_error(
         "scaled_steps: partial (L, n) with L >= 1, x (n,), scales and mu of L numbers, "
@@ -290,9 +294,9 @@ std::vector<double> scaled_steps(nb::handle partial_obj, nb::handle x_obj,
   }
   const Eigen::Index rows = Eigen::Index(L), cols = Eigen::Index(n);
   std::optional<Eigen::Map<const hqp::RowMatrix>> last;  // viewed, not copied
-  In2 last_array;
-  if (!last_steps.is_none() && nb::try_cast(last_steps, last_array, false) &&
-      last_array.shape(0) == L && last_array.shape(1) == n) {
+  Buffer last_array;
+  if (!last_steps.is_none() && last_array.get(last_steps.ptr(), 2) && c_order(last_array, 2) &&
+      last_array.shape(0) == rows && last_array.shape(1) == cols) {
     last.emplace(last_array.data(), rows, cols);
   }
   Eigen::Map<hqp::RowMatrix> steps_map(steps.data(), rows, cols);
