@@ -67,6 +67,7 @@ if(pinocchio_FOUND AND TARGET pinocchio::pinocchio_collision AND HQP_BOOST_PYTHO
   nanobind_add_module(_distances NOMINSIZE ${HQP_STRIP} src/cpp/robots/distances.cpp
     src/cpp/robots/frames.cpp src/cpp/robots/limits.cpp)
   target_link_libraries(_distances PRIVATE pinocchio::pinocchio_collision ${HQP_BOOST_PYTHON})
+  target_include_directories(_distances PRIVATE src/cpp)  # buffer.hpp
   target_compile_options(_distances PRIVATE $<$<CONFIG:Release>:-O3>)
   target_compile_definitions(_distances PRIVATE EIGEN_NO_DEBUG)
   # site-packages/hqp/robots/_distances.so finds the pin wheel's libraries in

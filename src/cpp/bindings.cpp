@@ -11,12 +11,15 @@
 #include <string>
 #include <vector>
 
+#include "buffer.hpp"
 #include "cascade.hpp"
 #include "steps.hpp"
 
 namespace nb = nanobind;
 
 namespace {
+
+using hqp::Buffer;
 
 using Array2 = nb::ndarray<const double, nb::ndim<2>, nb::device::cpu>;
 using Array1 = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
@@ -32,45 +35,6 @@ const char* method_name(hqp::Method method) {
   }
   return "none";
 }
-
-// A float64 array read through the buffer protocol (numpy's costs a fraction
-// of an ndarray import through DLPack, which for a read-only array first
-// fails and raises); released with the GIL held, when the call returns.
-class Buffer {
- public:
-  Buffer() = default;
-  Buffer(const Buffer&) = delete;
-  Buffer& operator=(const Buffer&) = delete;
-  ~Buffer() {
-    if (held_) PyBuffer_Release(&view_);
-  }
-  // Whether obj is a float64 buffer of ndim dimensions with whole-element strides.
-  bool get(PyObject* obj, int ndim) {
-    if (!PyObject_CheckBuffer(obj)) return false;
-    if (PyObject_GetBuffer(obj, &view_, PyBUF_RECORDS_RO) != 0) {
-      PyErr_Clear();
-      return false;
-    }
-    held_ = true;
-    const char* f = view_.format;
-    // Native float64 only ('d', or '<d', '=d', '@d' on this little-endian ABI).
-    const bool native = f != nullptr && (f[0] == '<' || f[0] == '=' || f[0] == '@');
-    const bool is_double = f != nullptr && view_.itemsize == 8 &&
-                           ((f[0] == 'd' && f[1] == 0) || (native && f[1] == 'd' && f[2] == 0));
-    if (!is_double || view_.ndim != ndim) return false;
-    for (int i = 0; i < ndim; ++i) {
-      if (view_.strides[i] % 8 != 0) return false;
-    }
-    return true;
-  }
-  const double* data() const { return static_cast<const double*>(view_.buf); }
-  Eigen::Index shape(int i) const { return Eigen::Index(view_.shape[i]); }
-  Eigen::Index stride(int i) const { return Eigen::Index(view_.strides[i] / 8); }
-
- private:
-  Py_buffer view_{};
-  bool held_ = false;
-};
 
 // Views the arrays in place (any strides, C or Fortran order); other dtypes
 // and array-likes are converted to float64, which copies.
@@ -111,7 +75,7 @@ Parsed parse(nb::handle levels_obj) {
       nb::object entry = item[i];
       if (entry.is_none()) continue;
       auto buffer = std::make_unique<Buffer>();
-      if (buffer->get(entry.ptr(), (i == 0 || i == 2) ? 2 : 1)) {
+      if (buffer->get<double>(entry.ptr(), (i == 0 || i == 2) ? 2 : 1)) {
         const Buffer& b = *buffer;
         if (i == 0 || i == 2) {
           hqp::StridedMatrix view(b.data(), b.shape(0), b.shape(1),
@@ -251,7 +215,8 @@ nb::tuple solve(hqp::Cascade& cascade, nb::handle levels, nb::handle damping, bo
 // (hqp.control.guard.PriorityGuard.scales; its numpy expression is the reference).
 double drift_norm(nb::handle A_obj, nb::handle J_obj, nb::handle r_obj) {
   Buffer A, J, r;
-  if (!A.get(A_obj.ptr(), 2) || !J.get(J_obj.ptr(), 2) || !r.get(r_obj.ptr(), 1)) {
+  if (!A.get<double>(A_obj.ptr(), 2) || !J.get<double>(J_obj.ptr(), 2) ||
+      !r.get<double>(r_obj.ptr(), 1)) {
     throw nb::type_error("drift_norm: A and J_last must be 2-D and r 1-D float64 arrays");
   }
   const Eigen::Index m = A.shape(0), n = A.shape(1);
@@ -273,13 +238,8 @@ std::vector<double> scaled_steps(nb::handle partial_obj, nb::handle x_obj,
   Buffer partial, x;
   Out2 steps;
   Out1 v;
-  // C order (the strides of a dimension of extent 1 do not matter, as for numpy).
-  const auto c_order = [](const Buffer& b, int ndim) {
-    if (ndim == 1) return b.shape(0) <= 1 || b.stride(0) == 1;
-    return (b.shape(1) <= 1 || b.stride(1) == 1) && (b.shape(0) <= 1 || b.stride(0) == b.shape(1));
-  };
-  if (!partial.get(partial_obj.ptr(), 2) || !x.get(x_obj.ptr(), 1) || !c_order(partial, 2) ||
-      !c_order(x, 1) || !nb::try_cast(steps_obj, steps, false) ||
+  if (!partial.get<double>(partial_obj.ptr(), 2) || !x.get<double>(x_obj.ptr(), 1) ||
+      !partial.c_contiguous() || !x.c_contiguous() || !nb::try_cast(steps_obj, steps, false) ||
       !nb::try_cast(v_obj, v, false)) {
     throw nb::type_error(
         "scaled_steps: partial, x, steps and v must be C-contiguous float64 arrays "
@@ -295,7 +255,8 @@ std::vector<double> scaled_steps(nb::handle partial_obj, nb::handle x_obj,
   const Eigen::Index rows = Eigen::Index(L), cols = Eigen::Index(n);
   std::optional<Eigen::Map<const hqp::RowMatrix>> last;  // viewed, not copied
   Buffer last_array;
-  if (!last_steps.is_none() && last_array.get(last_steps.ptr(), 2) && c_order(last_array, 2) &&
+  if (!last_steps.is_none() && last_array.get<double>(last_steps.ptr(), 2) &&
+      last_array.c_contiguous() &&
       last_array.shape(0) == rows && last_array.shape(1) == cols) {
     last.emplace(last_array.data(), rows, cols);
   }

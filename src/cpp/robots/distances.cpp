@@ -13,6 +13,7 @@
 //
 // The numpy reference is hqp.robots.state.RobotState._distance_arrays_python;
 // tests/test_distance_kernel.py holds the two equal.
+#include "buffer.hpp"
 #include "unwrap.hpp"
 
 #include <boost/python.hpp>
@@ -42,10 +43,30 @@ namespace {
 
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using RowMatrix3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
-using IndexArray = nb::ndarray<const std::int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-using BoolArray = nb::ndarray<const bool, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
-using Points = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
-using Radii = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+// A C-order input read through the buffer protocol (hqp::Buffer: the library's
+// read-only arrays cost no failed DLPack export); Cols 0: 1-D, else (N, Cols).
+template <class T, int Cols = 0>
+class Input {
+ public:
+  Input(nb::handle obj, const char* what) {
+    if (!buffer_.get<T>(obj.ptr(), Cols ? 2 : 1) || !buffer_.c_contiguous() ||
+        (Cols && buffer_.shape(1) != Cols)) {
+      throw nb::type_error((std::string(what) + ": expected a C-contiguous " +
+                            (Cols ? "(N, 3)" : "1-D") + " array of the right dtype")
+                               .c_str());
+    }
+  }
+  std::size_t shape(int i) const { return std::size_t(buffer_.shape(i)); }
+  T operator()(std::size_t i) const { return buffer_.data<T>()[i]; }
+  T operator()(std::size_t i, std::size_t j) const { return buffer_.data<T>()[i * Cols + j]; }
+
+ private:
+  hqp::Buffer buffer_;
+};
+using IndexArray = Input<std::int64_t>;
+using BoolArray = Input<bool>;
+using Points = Input<double, 3>;
+using Radii = Input<double>;
 
 using hqp_robots::unwrap;
 
@@ -128,9 +149,15 @@ struct Packed {
 // into the world's collision pairs), distances from coal through Pinocchio,
 // witnesses and rows for those within max_distance.
 nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_model_obj,
-                         nb::handle geom_data_obj, nb::handle placements_obj, IndexArray pairs,
-                         BoolArray gjk, double max_distance, Points local_centres,
-                         Radii body_radii, Radii obstacle_radii) {
+                         nb::handle geom_data_obj, nb::handle placements_obj,
+                         nb::handle pairs_obj, nb::handle gjk_obj, double max_distance,
+                         nb::handle local_centres_obj, nb::handle body_radii_obj,
+                         nb::handle obstacle_radii_obj) {
+  const IndexArray pairs(pairs_obj, "obstacle_pairs: pairs (int64)");
+  const BoolArray gjk(gjk_obj, "obstacle_pairs: gjk (bool)");
+  const Points local_centres(local_centres_obj, "obstacle_pairs: local_centres (float64)");
+  const Radii body_radii(body_radii_obj, "obstacle_pairs: body_radii (float64)");
+  const Radii obstacle_radii(obstacle_radii_obj, "obstacle_pairs: obstacle_radii (float64)");
   const auto& model = unwrap<pinocchio::Model>(model_obj, "Model");
   const auto& data = unwrap<pinocchio::Data>(data_obj, "Data");
   const auto& geom_model = unwrap<pinocchio::GeometryModel>(geom_model_obj, "GeometryModel");
@@ -236,8 +263,11 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
 // distances, witnesses and rows J_d = n^T (J_a(p) - J_b(q)) of those within
 // max_distance. The numpy reference is RobotState.self_distances's loop.
 nb::tuple self_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_model_obj,
-                     nb::handle geom_data_obj, IndexArray candidates, double max_distance,
-                     Points centres, Radii radii) {
+                     nb::handle geom_data_obj, nb::handle candidates_obj, double max_distance,
+                     nb::handle centres_obj, nb::handle radii_obj) {
+  const IndexArray candidates(candidates_obj, "self_pairs: candidates (int64)");
+  const Points centres(centres_obj, "self_pairs: centres (float64)");
+  const Radii radii(radii_obj, "self_pairs: radii (float64)");
   const auto& model = unwrap<pinocchio::Model>(model_obj, "Model");
   const auto& data = unwrap<pinocchio::Data>(data_obj, "Data");
   const auto& geom_model = unwrap<pinocchio::GeometryModel>(geom_model_obj, "GeometryModel");

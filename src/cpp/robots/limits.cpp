@@ -8,6 +8,7 @@
 //   lower = max(lo_pos, -v_max), upper = min(hi_pos, v_max)
 //   where lower > upper (q outside its range by more than v_max dt), the position
 //   bound wins: lower = upper = (hi_pos < -v_max ? hi_pos : lo_pos).
+#include "buffer.hpp"
 #include "unwrap.hpp"
 
 #include <nanobind/nanobind.h>
@@ -22,36 +23,46 @@ namespace nb = nanobind;
 namespace hqp_robots {
 namespace {
 
-using InVector = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
-using InIndex = nb::ndarray<const std::int64_t, nb::ndim<1>, nb::device::cpu>;
 using OutVector = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
-double joint_bounds(InVector q, InIndex iq, InVector lo, InVector hi, InVector vmax, double rate,
-                    OutVector lower, OutVector upper) {
-  const std::size_t rows = iq.shape(0);
-  if (lo.shape(0) != rows || hi.shape(0) != rows || vmax.shape(0) != rows ||
+// A 1-D input of any strides (q is a RobotState's read-only array).
+template <class T>
+struct Input {
+  hqp::Buffer buffer;
+  bool read(nb::handle obj) { return buffer.get<T>(obj.ptr(), 1); }
+  T operator()(std::size_t i) const {
+    return buffer.data<T>()[Eigen::Index(i) * buffer.stride(0)];
+  }
+  std::size_t size() const { return std::size_t(buffer.shape(0)); }
+};
+
+double joint_bounds(nb::handle q_obj, nb::handle iq_obj, nb::handle lo_obj, nb::handle hi_obj,
+                    nb::handle vmax_obj, double rate, OutVector lower, OutVector upper) {
+  Input<double> q, lo, hi, vmax;
+  Input<std::int64_t> iq;
+  if (!q.read(q_obj) || !iq.read(iq_obj) || !lo.read(lo_obj) || !hi.read(hi_obj) ||
+      !vmax.read(vmax_obj)) {
+    throw nb::type_error("joint_bounds: q, lo, hi, vmax must be 1-D float64 and iq int64 arrays");
+  }
+  const std::size_t rows = iq.size();
+  if (lo.size() != rows || hi.size() != rows || vmax.size() != rows ||
       lower.shape(0) != rows || upper.shape(0) != rows) {
     throw nb::value_error("joint_bounds: iq, lo, hi, vmax, lower and upper need one entry a row");
   }
-  const auto qv = q.view();
-  const auto iqv = iq.view();
-  const auto lov = lo.view();
-  const auto hiv = hi.view();
-  const auto vv = vmax.view();
-  const std::int64_t nq = std::int64_t(q.shape(0));
+  const std::int64_t nq = std::int64_t(q.size());
   constexpr double kInf = std::numeric_limits<double>::infinity();
   double violation = 0.0;
   for (std::size_t i = 0; i < rows; ++i) {
-    const std::int64_t k = iqv(i);
+    const std::int64_t k = iq(i);
     if (k >= nq) throw nb::index_error("joint_bounds: a position index is outside q");
     double lo_pos = -kInf, hi_pos = kInf;
     if (k >= 0) {
-      const double x = qv(std::size_t(k));
-      lo_pos = rate * (lov(i) - x);
-      hi_pos = rate * (hiv(i) - x);
-      violation = std::max(violation, std::max(lov(i) - x, x - hiv(i)));
+      const double x = q(std::size_t(k));
+      lo_pos = rate * (lo(i) - x);
+      hi_pos = rate * (hi(i) - x);
+      violation = std::max(violation, std::max(lo(i) - x, x - hi(i)));
     }
-    const double v = vv(i);
+    const double v = vmax(i);
     double l = std::max(lo_pos, -v);
     double u = std::min(hi_pos, v);
     if (l > u) l = u = hi_pos < -v ? hi_pos : lo_pos;
