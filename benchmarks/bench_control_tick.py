@@ -79,6 +79,9 @@ LEVEL_COUNTS = (1, 2, 3, 4, 5, 6, 7, 8)
 OBSTACLE_COUNTS = (0, 1, 2, 4, 8, 16)
 #: The issue-8 targets.
 TARGET_PINK_RATIO = 1.0
+#: The headline ratio's paired measurement: blocks of ticks, hqp and Pink back to back.
+PAIRED_BLOCKS = 30
+PAIRED_TICKS = 100
 TARGET_PLACO_RATIO = 3.0
 TARGET_HUMANOID_US = 500.0
 TARGET_CHAIN_US = 2000.0
@@ -132,6 +135,28 @@ class Scene:
     @property
     def median_us(self) -> float:
         return summary(np.asarray(self.times))[0]
+
+
+def paired_ratio(a: Scene, b: Scene, *, blocks: int, ticks: int) -> tuple[float, float, float]:
+    """``(median, q1, q3)`` over ``blocks`` of ``median(a) / median(b)``, the two run back to back.
+
+    Each block runs ``ticks`` of one scene, then ``ticks`` of the other (which goes
+    first alternates), so both meet the machine in the same state: on a shared
+    machine whose speed changes by tens of percent from one second to the next,
+    the ratio of one run's medians depends on when each scene happened to run.
+    The samples are not added to the scenes' own.
+    """
+    ratios = []
+    for k in range(blocks):
+        medians = {}
+        for scene in (a, b) if k % 2 == 0 else (b, a):
+            start = len(scene.times)
+            scene.run(ticks)
+            medians[id(scene)] = float(np.median(scene.times[start:]))
+            del scene.times[start:]
+        ratios.append(medians[id(a)] / medians[id(b)])
+    q1, median, q3 = np.percentile(ratios, [25, 50, 75])
+    return float(median), float(q1), float(q3)
 
 
 def _panda_balls(state: robots.RobotState, n: int, *, headline: bool = True) -> list[robots.Sphere]:
@@ -662,6 +687,8 @@ def main() -> None:
         if placo is not None:
             placo.run(n)
         print(f"round {i + 1}/{rounds} done ({time.perf_counter() - t_start:.0f} s)", flush=True)
+    blocks, block_ticks = (4, 50) if args.quick else (PAIRED_BLOCKS, PAIRED_TICKS)
+    paired = paired_ratio(panda["c4"], panda["pink_daqp"], blocks=blocks, ticks=block_ticks)
     print(f"load average after the run {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if placo is not None and placo.version:
         print(placo.version)
@@ -689,6 +716,11 @@ def main() -> None:
     )
     if placo is not None and not placo.times:
         print(f"PlaCo: not run ({placo.reason})")
+    print(
+        f"\nPaired: {panda['c4'].label} / {panda['pink_daqp'].label}, {blocks} alternating "
+        f"blocks of {block_ticks} ticks each: median {paired[0]:.2f} "
+        f"(quartiles {paired[1]:.2f} to {paired[2]:.2f})"
+    )
 
     # ---- other backends
     if others:
@@ -784,9 +816,9 @@ def main() -> None:
     h, ch = big["h_c"].median_us, big["ch_c"].median_us
     rows = [
         [
-            "Panda 4 levels ≤ 1.0 x Pink (daqp)",
-            f"{c4 / pink:.2f} x",
-            "yes" if c4 <= TARGET_PINK_RATIO * pink else "no",
+            "Panda 4 levels ≤ 1.0 x Pink (daqp), paired blocks",
+            f"{paired[0]:.2f} x (run medians {c4 / pink:.2f} x)",
+            "yes" if paired[0] <= TARGET_PINK_RATIO else "no",
         ],
         [
             "moonshot: ≤ 3 x PlaCo",
