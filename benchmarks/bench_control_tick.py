@@ -144,16 +144,16 @@ def paired_ratio(a: Scene, b: Scene, *, blocks: int, ticks: int) -> tuple[float,
     first alternates), so both meet the machine in the same state: on a shared
     machine whose speed changes by tens of percent from one second to the next,
     the ratio of one run's medians depends on when each scene happened to run.
-    The samples are not added to the scenes' own.
+    The samples (times and tracking errors) are not added to the scenes' own.
     """
     ratios = []
     for k in range(blocks):
         medians = {}
         for scene in (a, b) if k % 2 == 0 else (b, a):
-            start = len(scene.times)
+            start, errors = len(scene.times), len(scene.errors)
             scene.run(ticks)
             medians[id(scene)] = float(np.median(scene.times[start:]))
-            del scene.times[start:]
+            del scene.times[start:], scene.errors[errors:]
         ratios.append(medians[id(a)] / medians[id(b)])
     q1, median, q3 = np.percentile(ratios, [25, 50, 75])
     return float(median), float(q1), float(q3)
