@@ -48,7 +48,21 @@ def make_app(server):
     def make(scene="panda", **kwargs):
         kwargs.setdefault("start_loop", False)
         kwargs.setdefault("preload_scenes", False)
-        app = build_app(scene, server, **kwargs)
+        if kwargs["start_loop"]:
+            app = build_app(scene, server, **kwargs)
+        else:
+            # Ticks driven by hand: the app's clock advances one period a tick, as at
+            # the real rate. On the wall clock a faster machine makes fewer verdict
+            # readouts (every 0.1 s) in the same motion, and the verdicts lag it.
+            now = [0.0]
+            app = build_app(scene, server, clock=lambda: now[0], **kwargs)
+            tick = app.tick
+
+            def tick_in_time(*args, **kw):
+                now[0] += 1.0 / app.rate
+                return tick(*args, **kw)
+
+            app.tick = tick_in_time
         apps.append(app)
         return app
 

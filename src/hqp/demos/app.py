@@ -734,6 +734,7 @@ def build_app(
     light_rendering: bool = True,
     preload_scenes: bool = True,
     stack: str | Path | None = None,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> App:
     """Build the demo on a viser server and (by default) start its control loop.
 
@@ -750,6 +751,8 @@ def build_app(
         preload_scenes: Load every scene's robot in the background (fast switches).
         stack: A stack file (:mod:`hqp.stacks`) to start with, as an extra scene named
             after the file (``scene`` is then ignored).
+        clock: Monotonic time (s) of the loop and the readouts (see :class:`App`); a
+            test that drives :meth:`App.tick` by hand can pass one that follows its ticks.
 
     Returns:
         The :class:`App`.
@@ -777,7 +780,7 @@ def build_app(
     app = App(
         server, scene, rate=rate, scene_options=scene_options, options=options,
         animate=animate, light_rendering=light_rendering, preload_scenes=preload_scenes,
-        extra_scenes=extra,
+        extra_scenes=extra, clock=clock,
     )  # fmt: skip
     if start_loop:
         app.start()
