@@ -42,6 +42,19 @@ def _role(item: StackItem) -> type:
     return role
 
 
+def _task_rows(
+    task: Task, tick: Tick, objectives: dict[str, Objective] | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """A task's rows ``(√w A, √w b)`` at ``tick``; its own rows stored in ``objectives``."""
+    obj = task.objective(tick)
+    if objectives is not None:
+        objectives[task.name] = obj
+    if task.weight != 1.0:
+        w = math.sqrt(task.weight)
+        return w * obj.A, w * obj.b
+    return obj.A, obj.b
+
+
 def build_level(
     items: Sequence[StackItem],
     tick: Tick,
@@ -71,20 +84,10 @@ def build_level(
     lo: list[np.ndarray] = []
     hi: list[np.ndarray] = []
     for item in items:
-        role = _ROLES.get(type(item))
-        if role is None:
-            role = _role(item)
-        if role is Task:
-            obj = item.objective(tick)
-            if objectives is not None:
-                objectives[item.name] = obj
-            if item.weight != 1.0:
-                w = math.sqrt(item.weight)
-                A.append(w * obj.A)
-                b.append(w * obj.b)
-            else:
-                A.append(obj.A)
-                b.append(obj.b)
+        if (_ROLES.get(type(item)) or _role(item)) is Task:
+            rows, target = _task_rows(item, tick, objectives)
+            A.append(rows)
+            b.append(target)
             continue
         escape = item.escape_objective(tick) if projector else None
         if escape is not None:
@@ -120,17 +123,8 @@ def _single_entry_level(
     check: bool,
 ) -> Level:
     """:func:`build_level` of one entry (no lists to join; the level's name is the entry's)."""
-    role = _ROLES.get(type(item))
-    if role is None:
-        role = _role(item)
-    if role is Task:
-        obj = item.objective(tick)
-        if objectives is not None:
-            objectives[item.name] = obj
-        A, b = obj.A, obj.b
-        if item.weight != 1.0:
-            w = math.sqrt(item.weight)
-            A, b = w * A, w * b
+    if (_ROLES.get(type(item)) or _role(item)) is Task:
+        A, b = _task_rows(item, tick, objectives)
         return Level.from_rows(A, b, None, None, None, name=item.name, check=check)
     escape = item.escape_objective(tick) if projector else None
     if escape is not None:

@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hqp.errors import InvalidOptionError, InvalidTargetError
 from hqp.robots import Robot, RobotState
+from hqp.robots.state import _FRAME_MODES  # the mode codes of RobotState._frame_error
 
 from .base import Task, check_target_vector
 
@@ -18,8 +19,6 @@ __all__ = ["FrameMode", "FrameTask", "RelativeFrameTask", "as_se3"]
 FrameMode = Literal["position", "orientation", "pose"]
 _MODES = ("position", "orientation", "pose")
 _SIZE = {"position": 3, "orientation": 3, "pose": 6}
-#: The modes' codes in ``RobotState._frame_error`` (and the robots kernel's frame_rows).
-_CODE = {"position": 0, "orientation": 1, "pose": 2}
 #: The bytes of a mask that selects every axis of the mode.
 _ALL_AXES = {mode: b"\x01" * size for mode, size in _SIZE.items()}
 #: A target rotation may deviate from orthonormal by this much (max |RᵀR − I|).
@@ -165,7 +164,7 @@ class FrameTask(Task):
         """Error and Jacobian of every axis of the mode (see ``RobotState.frame_error``)."""
         # The frame, target and mode were checked when set: the state's unchecked call
         # (a mode changed since gets frame_error's own message).
-        code = _CODE.get(self.mode)
+        code = _FRAME_MODES.get(self.mode)
         if code is None:
             return state.frame_error(self.frame, self.target, mode=self.mode)
         return state._frame_error(state.robot.frame_id(self.frame), self.target, code)
