@@ -46,12 +46,22 @@ def _assert_equal(kernel, reference, levels=None, *, records=True, tol=TOL, **op
     """x (and the per-level records) of the kernel are the reference's.
 
     DAQP's proximal loop now and then stops ~1e-8 short of a level's optimum
-    (its own tolerance); then the reference cascade run with quadprog decides.
+    (its own tolerance); then the reference cascade run with quadprog, ProxQP
+    and Clarabel decides: on a degenerate level (pinned rows, an optimum that
+    the objective fixes only to ~1e-15, so x only to ~3e-8) the active-set
+    solvers and ProxQP can agree with each other and not with the kernel, which
+    then agrees with the interior-point Clarabel to 1e-15 (and the other way
+    round). Unless the kernel is lexicographically strictly better
+    (:func:`_strictly_better`), x must match one of the four.
     """
     scale = 1.0 + np.linalg.norm(reference.x)
-    if levels is not None and np.max(np.abs(kernel.x - reference.x)) > tol * scale:
-        reference = _reference(levels, solver="quadprog", **options)
-    np.testing.assert_allclose(kernel.x, reference.x, rtol=0, atol=tol * scale)
+    if levels is not None:
+        for solver in ("quadprog", "proxqp", "clarabel"):
+            if np.max(np.abs(kernel.x - reference.x)) <= tol * scale:
+                break
+            reference = _reference(levels, solver=solver, **options)
+    if levels is None or not _strictly_better(kernel.x, reference.x, levels):
+        np.testing.assert_allclose(kernel.x, reference.x, rtol=0, atol=tol * scale)
     # The reference's solvers fail now and then on a level pinned at a vertex
     # (x does not move there, so x still agrees); the kernel must not fail more.
     assert set(kernel.failed) <= set(reference.failed)
@@ -68,6 +78,35 @@ def _assert_equal(kernel, reference, levels=None, *, records=True, tol=TOL, **op
             for result in (kernel, reference):
                 before = result.partial[k - 1] if k else np.zeros_like(result.x)
                 assert np.linalg.norm(result.partial[k] - before) <= 1e-9 * scale, (k, mine, theirs)
+
+
+def _level_objective(level, x):
+    """``||A x − b||² + ||dist(C x, [lower, upper])||²``: what the level minimises."""
+    value = 0.0
+    if level.A is not None:
+        value += float(np.sum((level.A @ x - level.b) ** 2))
+    if level.C is not None:
+        Cx = level.C @ x
+        value += float(
+            np.sum(np.maximum(level.lower - Cx, 0) ** 2 + np.maximum(Cx - level.upper, 0) ** 2)
+        )
+    return value
+
+
+def _strictly_better(x, x_ref, levels):
+    """Whether ``x`` beats ``x_ref`` lexicographically: at the first level whose
+    objectives differ by more than round-off (1e-18, a residual of 1e-9, plus
+    1e-12 relative), ``x``'s is the lower.
+
+    On degenerate levels (pinned rows, several optima) the reference's QP
+    solvers now and then stop ~1e-14 short of a level's optimum, which moves x
+    by ~1e-7: the kernel, exact there, is not held to that x.
+    """
+    for level in levels:
+        mine, theirs = _level_objective(level, x), _level_objective(level, x_ref)
+        if abs(mine - theirs) > 1e-18 + 1e-12 * theirs:
+            return mine < theirs
+    return False
 
 
 def _arrays(levels):
@@ -111,9 +150,15 @@ def test_with_damping_below_the_limits_the_kernel_returns_the_reference_x(levels
     # from a unique point, so the damped answer is unique too.
     # (Which limit level takes its damped step is decided on the lengths of
     # steps that can be round-off; x is compared, not the λ_k records.)
+    # Unique but not always sharp: below a step damped by λ = 1e-3, a level of
+    # equalities and pinned rows that uses up the last freedom fixes x only to
+    # ~2e-8 (its objective is flat to round-off over that distance; the
+    # reference's solvers split into two answers 1.8e-8 apart, and the kernel
+    # sides with one or the other), hence 1e-7 here.
     levels = sorted(levels, key=lambda lv: lv.C is not None)
     kernel = solve_cascade_compiled(levels, damping=damping)
-    _assert_equal(kernel, _reference(levels, damping), levels, records=False, damping=damping)
+    reference = _reference(levels, damping)
+    _assert_equal(kernel, reference, levels, records=False, tol=1e-7, damping=damping)
 
 
 @given(levels=hierarchies(), damping=st.sampled_from([1e-3, 0.1, 1.0]))
@@ -127,6 +172,29 @@ def test_with_damping_anywhere_the_kernel_is_near_the_reference_x(levels, dampin
     kernel = solve_cascade_compiled(levels, damping=damping)
     reference = _reference(levels, damping)
     _assert_equal(kernel, reference, levels, records=False, tol=1e-4, damping=damping)
+
+
+@given(
+    levels=hierarchies(),
+    scale=st.sampled_from([1.0, 0.3, -2.0]),
+    bounded=st.booleans(),
+    damping=st.sampled_from([0.0, 0.1]),
+    data=st.data(),
+)
+def test_a_scaled_identity_level_below_any_hierarchy_returns_the_reference_x(
+    levels, scale, bounded, damping, data
+):
+    # A = c I (a posture task over every joint) skips the kernel's factorisation
+    # (M = c Z has orthogonal columns of norm |c|). With ``bounded`` the level
+    # has an inequality row of its own, so its QP is posed in that basis.
+    n = levels[0].n
+    b = np.array(data.draw(st.lists(st.integers(-3, 3), min_size=n, max_size=n)), dtype=float)
+    extra = {"C": np.ones((1, n)), "lower": -0.5, "upper": 0.5} if bounded else {}
+    levels = [*levels, hqp.Level(A=scale * np.eye(n), b=b, **extra)]
+    if damping:  # a damped step is unique below equality levels only (see above)
+        levels = sorted(levels, key=lambda lv: lv.C is not None)
+    kernel = solve_cascade_compiled(levels, damping=damping)
+    _assert_equal(kernel, _reference(levels, damping), levels, records=not damping, damping=damping)
 
 
 def test_one_damping_per_level_is_applied_to_its_level():

@@ -72,6 +72,20 @@ void project(const Rows& rows, const MatrixXd& Z, bool identity, Out& out) {
   }
 }
 
+// c when A is c I (square, |c| > IDENTITY_SCALE_MIN), else 0.
+double identity_scale(const StridedMatrix& A) {
+  const Index n = A.rows();
+  if (n == 0 || A.cols() != n) return 0.0;
+  const double c = A(0, 0);
+  if (!(std::abs(c) > IDENTITY_SCALE_MIN)) return 0.0;
+  for (Index j = 0; j < n; ++j) {
+    for (Index i = 0; i < n; ++i) {
+      if (A(i, j) != (i == j ? c : 0.0)) return 0.0;
+    }
+  }
+  return c;
+}
+
 inline double row_violation(double value, double lower, double upper) {
   return std::max(lower - value, 0.0) + std::max(value - upper, 0.0);
 }
@@ -437,8 +451,10 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
     if (m > 0) {
       project(*level.A, Z_, Z_identity_, w.M);
       w.rhs.noalias() = *level.b - *level.A * x_;
+      w.identity_scale = identity_scale(*level.A);
     } else {
       w.M.resize(0, r);
+      w.identity_scale = 0.0;
       w.rhs.resize(0);
     }
     double lam = level_damping(options.damping[k], level, w);
@@ -565,7 +581,11 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
       null_basis(w.K, w, w.Nk);
       update_basis(w.Nk);
     } else if (m > 0) {  // A_k alone: its null space came with the step
-      update_basis(w.Nm);
+      if (w.Nm_from_reflectors && !Z_identity_) {
+        update_basis_reflected(w);
+      } else {
+        update_basis(w.Nm);
+      }
     }
     result.times.push_back(seconds_since(t0));
   }
@@ -585,6 +605,16 @@ void Cascade::update_basis(const Basis& N) {
     Z_.swap(Z_next_);
   }
   Z_identity_ = false;
+}
+
+void Cascade::update_basis_reflected(const LevelWork& w) {
+  // Z Q₂ = the last r − m columns of Z Q: m rank-one updates of Z instead of
+  // a product with the formed r × (r − m) basis (a level of a few rows on
+  // many columns: the mid-chain and tip-angle levels of a long chain).
+  const Index keep = w.Nm.cols();
+  w.qr.apply_q_right(Z_);
+  Z_next_ = Z_.rightCols(keep);
+  Z_.swap(Z_next_);
 }
 
 double Cascade::level_damping(double lam, const LevelInput& level, const LevelWork& w) const {

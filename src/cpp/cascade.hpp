@@ -9,10 +9,12 @@
 // - Each level's QP is solved in a basis z = T w in which its Hessian is
 //   diagonal: T = V from M = A Z's SVD (σᵢ² + λ², then λ² on M's null
 //   space), or, when a QR of M proves full rank under the same floors, from
-//   its triangular factor (then the curvature is 1, or λ² on the null space).
+//   its triangular factor (then the curvature is 1, or λ² on the null space);
+//   a level A = c I takes T = I (M = c Z: curvature c² + λ²).
 //   The linear term is exactly zero on the null space, and coordinates M does
 //   not touch stay axes of T, so the proximal loop that handles λ = 0 is not
 //   perturbed by round-off.
+// - Z ← Z N for a level of m rows is m reflections of Z (apply_q_right).
 // - The QP solver is the kernel's own dual active-set method (active_set.hpp),
 //   warm-started from the previous call's active sets.
 // - A row of a QP's constraints, g T, is formed only when the solver needs it.
@@ -47,6 +49,9 @@ constexpr double PROXIMAL_SHRINK = 0.1;
 constexpr double PROXIMAL_WEIGHT_MIN = 1e-9;
 constexpr double PROXIMAL_TOL = 1e-12;
 constexpr int PROXIMAL_MAX_ITER = 60;
+// A level A = c I with |c| at or below this takes the general factorisation
+// (the reference's rank floor is ATOL; this keeps far from it).
+constexpr double IDENTITY_SCALE_MIN = 1e-6;
 
 using StridedMatrix =
     Eigen::Map<const Eigen::MatrixXd, 0, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>>;
@@ -148,6 +153,11 @@ struct LevelWork {
   // which the objective is ½ wᵀ diag(hw) w + awᵀ w (+ const).
   Eigen::Index rank = 0;
   bool T_identity = false;
+  // c when the level's A is c I (n × n, |c| > IDENTITY_SCALE_MIN), else 0:
+  // then M = c Z has orthogonal columns of norm |c| and needs no factorisation.
+  double identity_scale = 0.0;
+  // Nm is Q₂ of qr (the QR of Mᵀ): Z Nm is formed from qr's reflectors.
+  bool Nm_from_reflectors = false;
   Eigen::MatrixXd T, Nm, Nk, Q, Rinv, Rd;  // Nk: null space of [M; held rows]
   Eigen::MatrixXd Mc, Tc, Nc;               // M's non-zero columns, their factors
   std::vector<Eigen::Index> columns;
@@ -205,6 +215,8 @@ class Cascade {
   // Z ← Z N (N: an orthonormal null-space basis in the current z coordinates).
   template <class Basis>
   void update_basis(const Basis& N);
+  // Z ← Z Q₂ from w.qr's reflectors (w.Nm_from_reflectors).
+  void update_basis_reflected(const LevelWork& w);
 
   std::mutex mutex_;
   const Options* options_ = nullptr;  // of the solve under way

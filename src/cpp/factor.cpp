@@ -100,6 +100,7 @@ void factor_columns(const MatrixXd& M, LevelWork& w, double lam) {
     w.qr.compute(M.transpose());
     if (certified_full_rank(w.qr.matrixQR(), m, w.Rinv)) {
       w.rank = m;
+      w.Nm_from_reflectors = true;
       w.qr.full_q(w.Q);
       w.T.resize(r, r);
       const auto R = w.qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>();
@@ -139,11 +140,24 @@ void factor_columns(const MatrixXd& M, LevelWork& w, double lam) {
 }  // namespace
 
 void factor(LevelWork& w, double lam) {
+  const Index r = w.M.cols();
+  w.Nm_from_reflectors = false;
+  if (w.identity_scale != 0.0 && w.M.rows() >= r) {
+    // A = c I: M = c Z, and Z's columns are orthonormal, so MᵀM = c² I: every
+    // singular value is |c| (above the rank floor), T = I, no null space. A
+    // posture task over all joints, often the last level and the largest.
+    const double c = w.identity_scale;
+    w.rank = r;
+    w.T_identity = true;
+    w.hw.setConstant(r, c * c + lam * lam);
+    w.aw.noalias() = -(w.M.transpose() * w.rhs);
+    w.Nm.resize(r, 0);
+    return;
+  }
   // A coordinate of z that M does not touch is flat for the level (zero
   // curvature, zero gradient): it stays an axis of the basis T exactly. Mixed
   // into the other flat directions by the factorisation, it would couple to
   // the inequality rows and drift under the proximal loop's round-off.
-  const Index r = w.M.cols();
   w.columns.clear();
   for (Index j = 0; j < r; ++j) {
     if ((w.M.col(j).array() != 0.0).any()) w.columns.push_back(j);
@@ -164,6 +178,7 @@ void factor(LevelWork& w, double lam) {
     w.aw.resize(0);
     w.Nm.resize(0, 0);
   }
+  w.Nm_from_reflectors = false;
   // Embed: the factored columns, then one axis per untouched coordinate.
   w.Tc.swap(w.T);
   w.T.setZero(r, r);

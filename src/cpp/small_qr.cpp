@@ -48,4 +48,21 @@ void SmallQR::full_q(Eigen::MatrixXd& Q) const {
   }
 }
 
+void SmallQR::apply_q_right(Eigen::MatrixXd& Z) const {
+  const Eigen::Index m = QR_.rows();
+  Eigen::VectorXd u(Z.rows());
+  // Z Q = ((Z H₀) H₁) …; Z H_j = Z − τ_j (Z v_j) v_jᵀ touches columns j..m.
+  for (Eigen::Index j = 0; j < QR_.cols(); ++j) {
+    const double t = tau_[j];
+    if (t == 0.0) continue;
+    const Eigen::Index below = m - j - 1;
+    const auto v = QR_.col(j).tail(below);
+    u = Z.col(j);
+    u.noalias() += Z.middleCols(j + 1, below) * v;
+    u *= t;
+    Z.col(j) -= u;
+    Z.middleCols(j + 1, below).noalias() -= u * v.transpose();
+  }
+}
+
 }  // namespace hqp

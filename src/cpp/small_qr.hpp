@@ -40,6 +40,9 @@ class SmallQR {
   }
   //! The full m × m orthogonal factor Q.
   void full_q(Eigen::MatrixXd& Q) const;
+  //! Z ← Z Q (Z with m columns): k rank-one updates, 4·rows(Z)·m·k flops,
+  //! where the product with the formed Q would take 2·rows(Z)·m².
+  void apply_q_right(Eigen::MatrixXd& Z) const;
 
  private:
   template <class Vector>

@@ -15,7 +15,11 @@ by default). Inside, it differs in three ways:
 
 - Rank decisions take the reference's floors (a singular value counts iff it
   exceeds ``max(ATOL, RTOL σ_max)``); a QR replaces the SVD wherever a bound
-  on its triangular factor proves full rank under those floors.
+  on its triangular factor proves full rank under those floors. A level
+  ``A = c I`` (a posture task over every joint) needs neither: ``M = c Z``
+  has orthogonal columns of norm ``|c|``. The basis ``Z`` of a level of ``m``
+  rows is updated by ``m`` Householder reflections rather than a product
+  with the new ``r × (r − m)`` basis.
 - Level QPs are solved by the kernel's own dense dual active-set solver
   (Goldfarb & Idnani), reported as ``"hqp-kernel"`` in
   :attr:`~hqp.backends.cascade.CascadeResult.solvers`, in a basis where the
