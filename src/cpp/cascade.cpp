@@ -22,6 +22,27 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// out = M X through a map with unit inner stride, column- or row-major, which
+// Eigen hands to its product kernels as is: for a map with a run-time inner
+// stride (the type of the caller's arrays) Eigen first copies M into a
+// temporary, every product.
+template <class Rhs, class Out>
+void multiply(const StridedMatrix& M, const Rhs& X, Out& out) {
+  using ColMap = Eigen::Map<const MatrixXd, 0, Eigen::OuterStride<>>;
+  using RowMap = Eigen::Map<const RowMatrix, 0, Eigen::OuterStride<>>;
+  if (M.innerStride() == 1) {
+    out.noalias() = ColMap(M.data(), M.rows(), M.cols(), Eigen::OuterStride<>(M.outerStride())) * X;
+  } else if (M.outerStride() == 1) {  // a numpy array in C order
+    out.noalias() = RowMap(M.data(), M.rows(), M.cols(), Eigen::OuterStride<>(M.innerStride())) * X;
+  } else {
+    out.noalias() = M * X;
+  }
+}
+template <class Rhs, class Out>
+void multiply(const RowMatrix& M, const Rhs& X, Out& out) {
+  out.noalias() = M * X;
+}
+
 // rows Z with round-off zeroed: cascade._project. `identity` skips the product
 // while Z is still the identity (the first levels). Rows with few non-zeros
 // (joint limits, a posture task's identity, selections) are sums of a few rows
@@ -47,7 +68,7 @@ void project(const Rows& rows, const MatrixXd& Z, bool identity, Out& out) {
       }
     }
     if (dense == m && m > 0 && Z.cols() > 0) {
-      out.noalias() = rows * Z;
+      multiply(rows, Z, out);
     } else if (dense > 0 && Z.cols() > 0) {
       RowMatrix gathered(dense, n);
       std::vector<Index> which;
@@ -72,6 +93,28 @@ void project(const Rows& rows, const MatrixXd& Z, bool identity, Out& out) {
   }
 }
 
+// Every entry finite, read in memory order: a numpy array in C order is a
+// map whose inner (column-wise) stride is the row length, and Eigen's
+// allFinite would walk it across rows, element by element.
+bool all_finite(const StridedMatrix& M) {
+  const double* data = M.data();
+  const Index inner = M.innerStride(), outer = M.outerStride();
+  const bool by_rows = inner > outer;  // M(i, j) = data[i * inner + j * outer]
+  const Index slow = by_rows ? M.rows() : M.cols(), fast = by_rows ? M.cols() : M.rows();
+  const Index slow_step = by_rows ? inner : outer, fast_step = by_rows ? outer : inner;
+  for (Index a = 0; a < slow; ++a) {
+    const double* p = data + a * slow_step;
+    if (fast_step == 1) {  // a contiguous line: Eigen's vectorised test
+      if (!Eigen::Map<const VectorXd>(p, fast).allFinite()) return false;
+      continue;
+    }
+    for (Index b = 0; b < fast; ++b) {
+      if (!std::isfinite(p[b * fast_step])) return false;
+    }
+  }
+  return true;
+}
+
 // c when A is c I (square, |c| > IDENTITY_SCALE_MIN), else 0.
 double identity_scale(const StridedMatrix& A) {
   const Index n = A.rows();
@@ -92,7 +135,7 @@ inline double row_violation(double value, double lower, double upper) {
 
 bool level_rows_hold(const LevelInput& level, const VectorXd& x, VectorXd& values) {
   if (!level.C || level.C->rows() == 0) return true;
-  values.noalias() = *level.C * x;
+  multiply(*level.C, x, values);
   const auto& lower = *level.lower;
   const auto& upper = *level.upper;
   for (Index i = 0; i < values.size(); ++i) {
@@ -168,7 +211,7 @@ std::string validate(const std::vector<LevelInput>& levels, const Options& optio
         return label + "has " + std::to_string(M->cols()) + " columns, expected " +
                std::to_string(n);
       }
-      if (!M->allFinite()) return label + "A and C must be finite";
+      if (!all_finite(*M)) return label + "A and C must be finite";
     }
     if (L.A) {
       if (L.b->size() != L.A->rows()) {
@@ -450,7 +493,8 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
     const Index m = level.A ? level.A->rows() : 0;
     if (m > 0) {
       project(*level.A, Z_, Z_identity_, w.M);
-      w.rhs.noalias() = *level.b - *level.A * x_;
+      multiply(*level.A, x_, w.rhs);
+      w.rhs = *level.b - w.rhs;
       w.identity_scale = identity_scale(*level.A);
     } else {
       w.M.resize(0, r);
@@ -471,7 +515,8 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
         w.Ztx.noalias() = Z_.transpose() * w.x_above;
         x_.noalias() -= Z_ * w.Ztx;
       }
-      w.rhs.noalias() = *level.b - *level.A * x_;
+      multiply(*level.A, x_, w.rhs);
+      w.rhs = *level.b - w.rhs;
       const double lam0 = level_damping(options.damping[k], level, w);
       if (lam0 > 0.0) {
         lam = lam0;
@@ -484,13 +529,7 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
     // Closed-form damped least-squares step (linalg.damped_solve_and_nullspace):
     // the unconstrained minimum of the level's objective in the basis T.
     objective(w, lam);
-    w.Uty.resize(r);
-    for (Index i = 0; i < r; ++i) w.Uty[i] = w.hw[i] > 0.0 ? -w.aw[i] / w.hw[i] : 0.0;
-    if (w.T_identity) {
-      w.z = w.Uty;
-    } else {
-      w.z.noalias() = w.T * w.Uty;
-    }
+    closed_form_step(w);
     w.xt = x_;
     w.xt.noalias() += Z_ * w.z;
 
@@ -543,7 +582,7 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
       const Index p = level.C->rows();
       const auto& lower = *level.lower;
       const auto& upper = *level.upper;
-      w.values.noalias() = *level.C * x_;
+      multiply(*level.C, x_, w.values);
       Index n_pinned = 0;
       std::vector<char>& pinned = flags_;
       pinned.assign(static_cast<size_t>(p), 0);
@@ -584,6 +623,7 @@ Result Cascade::solve(const std::vector<LevelInput>& levels, const Options& opti
       if (w.Nm_from_reflectors && !Z_identity_) {
         update_basis_reflected(w);
       } else {
+        ensure_basis(w);
         update_basis(w.Nm);
       }
     }
@@ -611,7 +651,7 @@ void Cascade::update_basis_reflected(const LevelWork& w) {
   // Z Q₂ = the last r − m columns of Z Q: m rank-one updates of Z instead of
   // a product with the formed r × (r − m) basis (a level of a few rows on
   // many columns: the mid-chain and tip-angle levels of a long chain).
-  const Index keep = w.Nm.cols();
+  const Index keep = w.qr.rows() - w.qr.cols();  // r − m
   w.qr.apply_q_right(Z_);
   Z_next_ = Z_.rightCols(keep);
   Z_.swap(Z_next_);
@@ -629,7 +669,7 @@ bool Cascade::binding_rows_spanned(const LevelInput& level, LevelWork& w) {
   const double ratio = options_->spanned_ratio;
   if (!(ratio > 0.0) || !level.C) return false;
   // At the point the levels above reached: the rows the level must act on.
-  w.values.noalias() = *level.C * x_;
+  multiply(*level.C, x_, w.values);
   for (Index i = 0; i < level.C->rows(); ++i) {
     const bool binding = w.values[i] >= (*level.upper)[i] - VIOLATED_ROW_TOL ||
                          w.values[i] <= (*level.lower)[i] + VIOLATED_ROW_TOL;
@@ -648,6 +688,7 @@ void Cascade::objective(LevelWork& w, double lam) {
   } else {  // no equality rows: z itself, ½λ²||z||²
     w.rank = 0;
     w.T_identity = true;
+    w.T_lazy = false;
     w.hw.setConstant(r, lam * lam);
     w.aw.setZero(r);
   }
@@ -693,6 +734,7 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
   const Index p = level.C ? level.C->rows() : 0;
   const Index nv = r + p;
   const Index nh = inherited_.size();
+  ensure_basis(w);
   const MatrixXd* T = w.T_identity ? nullptr : &w.T;  // z = T w
 
   // Objective ½||M z − rhs||² + ½||v||² (+ ½λ²||z||²) in (w, v): diagonal.
@@ -705,7 +747,7 @@ bool Cascade::level_qp(const LevelInput& level, LevelWork& w, double lam, const 
   // This level's rows (with their slack) and the inherited ones, in z.
   if (p > 0) {
     project(*level.C, Z_, Z_identity_, w.CZ);
-    w.Cx.noalias() = *level.C * x_;
+    multiply(*level.C, x_, w.Cx);
   }
   if (nh > 0) {
     project(inherited_.C(), Z_, Z_identity_, w.GZ);

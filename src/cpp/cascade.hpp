@@ -158,6 +158,10 @@ struct LevelWork {
   double identity_scale = 0.0;
   // Nm is Q₂ of qr (the QR of Mᵀ): Z Nm is formed from qr's reflectors.
   bool Nm_from_reflectors = false;
+  // T = Q [L 0; 0 I] and Nm = Q₂ not formed yet (Q: qr's reflectors; see
+  // ensure_basis in factor.hpp).
+  bool T_lazy = false;
+  Eigen::MatrixXd L;
   Eigen::MatrixXd T, Nm, Nk, Q, Rinv, Rd;  // Nk: null space of [M; held rows]
   Eigen::MatrixXd Mc, Tc, Nc;               // M's non-zero columns, their factors
   std::vector<Eigen::Index> columns;

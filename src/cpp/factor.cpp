@@ -101,26 +101,24 @@ void factor_columns(const MatrixXd& M, LevelWork& w, double lam) {
     if (certified_full_rank(w.qr.matrixQR(), m, w.Rinv)) {
       w.rank = m;
       w.Nm_from_reflectors = true;
-      w.qr.full_q(w.Q);
-      w.T.resize(r, r);
+      // T = Q [L 0; 0 I] (L m × m) is formed only if the level's QP needs it
+      // (ensure_basis): the closed-form step and Z's update take Q's reflectors.
+      w.T_lazy = true;
       const auto R = w.qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>();
       if (lam == 0.0) {  // ŵ₁ = Rᵀ Q₁ᵀ z = M z: ½||ŵ₁ − rhs||²
-        w.T.leftCols(m).noalias() = w.Q.leftCols(m) * w.Rinv.transpose();
+        w.L = w.Rinv.transpose();
         w.aw.head(m) = -w.rhs;
       } else {  // ŵ₁ = R̃ Q₁ᵀ z, R̃ᵀR̃ = R Rᵀ + λ²I
         // [Rᵀ; λI] is lower-over-diagonal; its QR gives R̃ all the same.
         damped_factor(R.transpose(), lam, w.qr_damped, w.Rd);
-        MatrixXd Rd_inv = MatrixXd::Identity(m, m);
-        w.Rd.triangularView<Eigen::Upper>().solveInPlace(Rd_inv);
-        w.T.leftCols(m).noalias() = w.Q.leftCols(m) * Rd_inv;
+        w.L.setIdentity(m, m);
+        w.Rd.triangularView<Eigen::Upper>().solveInPlace(w.L);
         w.aw.head(m).noalias() = R * w.rhs;
         w.Rd.triangularView<Eigen::Upper>().transpose().solveInPlace(w.aw.head(m));
         w.aw.head(m) = -w.aw.head(m);
       }
-      w.T.rightCols(r - m) = w.Q.rightCols(r - m);
       w.hw.head(m).setOnes();
       w.hw.tail(r - m).setConstant(lam2);
-      w.Nm = w.Q.rightCols(r - m);
       return;
     }
   }
@@ -139,9 +137,39 @@ void factor_columns(const MatrixXd& M, LevelWork& w, double lam) {
 
 }  // namespace
 
+void ensure_basis(LevelWork& w) {
+  if (!w.T_lazy) return;
+  const Index r = w.qr.rows();
+  const Index m = w.qr.cols();
+  w.qr.full_q(w.Q);
+  w.T.resize(r, r);
+  w.T.leftCols(m).noalias() = w.Q.leftCols(m) * w.L;
+  w.T.rightCols(r - m) = w.Q.rightCols(r - m);
+  w.Nm = w.Q.rightCols(r - m);
+  w.T_lazy = false;
+}
+
+void closed_form_step(LevelWork& w) {
+  const Index r = w.hw.size();
+  w.Uty.resize(r);
+  for (Index i = 0; i < r; ++i) w.Uty[i] = w.hw[i] > 0.0 ? -w.aw[i] / w.hw[i] : 0.0;
+  if (w.T_identity) {
+    w.z = w.Uty;
+  } else if (w.T_lazy) {  // z = Q [L u₁; u₂], u₂ = 0 (no gradient on M's null space)
+    const Index m = w.qr.cols();
+    w.z.setZero(r);
+    w.z.head(m).noalias() = w.L * w.Uty.head(m);
+    w.z.tail(r - m) = w.Uty.tail(r - m);
+    w.qr.apply_q(w.z);
+  } else {
+    w.z.noalias() = w.T * w.Uty;
+  }
+}
+
 void factor(LevelWork& w, double lam) {
   const Index r = w.M.cols();
   w.Nm_from_reflectors = false;
+  w.T_lazy = false;
   if (w.identity_scale != 0.0 && w.M.rows() >= r) {
     // A = c I: M = c Z, and Z's columns are orthonormal, so MᵀM = c² I: every
     // singular value is |c| (above the rank floor), T = I, no null space. A
@@ -178,6 +206,7 @@ void factor(LevelWork& w, double lam) {
     w.aw.resize(0);
     w.Nm.resize(0, 0);
   }
+  ensure_basis(w);  // the embedding needs T and Nm themselves
   w.Nm_from_reflectors = false;
   // Embed: the factored columns, then one axis per untouched coordinate.
   w.Tc.swap(w.T);
