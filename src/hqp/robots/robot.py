@@ -533,14 +533,15 @@ class Robot:
                 spherical joint's quaternion, a continuous joint's
                 ``(cos, sin)``) whose norm is not 1 within 1e-6.
         """
-        if (
-            type(q) is np.ndarray
-            and q.dtype == np.float64
-            and q.shape == (self.nq,)
-            and not self._unit_blocks
-        ):  # a control loop's own q: one copy and one finite test (as as_vector's)
+        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.nq,):
+            # A control loop's own q: one copy, one finite test (as as_vector's) and
+            # the unit blocks' norms; anything wrong takes the checks below.
             q = q.copy()
-            if math.isfinite(float(np.vdot(q, q))):
+            if math.isfinite(float(np.vdot(q, q))) and all(
+                abs(math.sqrt(float(q[start : start + size] @ q[start : start + size])) - 1.0)
+                <= UNIT_NORM_TOLERANCE
+                for start, size, _ in self._unit_blocks
+            ):
                 return q
         what = what or f"{self.name}: q"
         q = as_vector(q, what, error=InvalidConfigurationError, size=self.nq)

@@ -96,8 +96,17 @@ class SupportPolygonLimit(Limit):
         self.offsets = np.einsum("ij,ij->i", normals, V)
 
     def slack(self, state: RobotState) -> NDArray[np.float64]:
-        """``d_i − margin − n_iᵀ c_xy`` per edge (m); all ≥ 0 means inside with margin."""
-        return (self.offsets - self.margin) - self.normals @ state.com[:2]
+        """``d_i − margin − n_iᵀ c_xy`` per edge (m); all ≥ 0 means inside with margin.
+
+        Computed once per state and margin (:meth:`hqp.robots.RobotState.memo`: the
+        tick's rows and its report share it), read-only.
+        """
+        return state.memo(("support slack", id(self), self.margin), lambda: self._slack(state))
+
+    def _slack(self, state: RobotState) -> NDArray[np.float64]:
+        s = (self.offsets - self.margin) - self.normals @ state.com[:2]
+        s.setflags(write=False)
+        return s
 
     def constraint(self, tick: Tick) -> Constraint:
         """``n_iᵀ J_c,xy q̇ ≤ gain · slack_i``: the CoM never crosses an edge."""
@@ -107,4 +116,4 @@ class SupportPolygonLimit(Limit):
 
     def violation(self, state: RobotState) -> float:
         """How far outside the polygon (with margin) the CoM is, 0 when inside (m)."""
-        return float(max(0.0, -np.min(self.slack(state))))
+        return max(0.0, -float(self.slack(state).min()))
