@@ -98,6 +98,24 @@ def test_joint_limit_rows_select_every_joint_velocity_and_support_rows_are_minus
     np.testing.assert_allclose(C, -C_fd, atol=1e-6)
 
 
+def test_a_support_slack_is_computed_once_per_state_and_margin_and_read_only():
+    r = robot("humanoid")
+    state = r.state(r.q0)
+    com = state.com[:2]
+    square = np.array([[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]]) + com
+    support = T.SupportPolygonLimit(square)
+    slack = support.slack(state)
+    assert support.slack(state) is slack  # the rows and the report share it
+    assert not slack.flags.writeable
+    np.testing.assert_allclose(slack, support.offsets - support.margin - support.normals @ com)
+    support.margin = 0.25  # a changed margin is a new slack, in the same state
+    assert support.slack(state) is not slack
+    np.testing.assert_allclose(support.slack(state), support.offsets - 0.25 - support.normals @ com)
+    assert support.violation(state) == pytest.approx(0.05)  # 0.25 m of margin, 0.2 m to an edge
+    rows = support.constraint(T.Tick(state, 0.01))
+    np.testing.assert_array_equal(rows.upper, support.gain * support.slack(state))
+
+
 @pytest.mark.parametrize("name", ["panda", "humanoid"])
 def test_obstacle_rows_match_finite_differences_of_the_distances(name):
     r = robot(name)
