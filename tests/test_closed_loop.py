@@ -4,7 +4,9 @@ Moving obstacles (Panda), continuous joints (Kinova), history-free distances
 (UR5), a lower level under a higher one in discrete time (xArm7), safety rows
 that damping does not soften, the lecture's homogeneous term, the obstacle
 formulas near duplicate critical points, URDF defaults (Kinova, UR5, Go1,
-Solo12), IK restarts, and acceleration limits through a priority switch.
+Solo12), IK restarts, acceleration limits through a priority switch, a pose
+tracked past a crossing ball (UR5, Kinova, xArm7) and a CoM sway under four
+planted feet (Solo12, Go1).
 """
 
 from __future__ import annotations
@@ -940,3 +942,75 @@ def test_a_vector_space_robot_integrates_as_q_plus_v_to_the_last_bit(name, vecto
     q = r.random_configuration(rng)
     step = ctrl.step(q)
     np.testing.assert_array_equal(step.q, pin.integrate(r.model, q, step.v * 0.01))
+
+
+# ---------------------------------------------------------------------- robots of every preset
+@pytest.mark.parametrize("name", ["ur5", "kinova", "xarm7"])
+def test_an_arm_tracking_a_moving_pose_past_a_crossing_ball_keeps_d_safe_and_both_kernels_agree(
+    name,
+):
+    """The hand follows a pose on a circle while a ball crosses its path at up to 0.25 m/s."""
+
+    def run(kernel, ticks):
+        r = robot(name)
+        home = r.state(r.q0).placement(r.ee_frame)
+        p0 = home.translation.copy()
+        ball = robots.Sphere(0.05, position=p0 + np.array([-0.06, -0.35, 0.0]), name="ball")
+        still = robots.Sphere(0.05, position=p0 + np.array([0.0, 0.25, 0.15]), name="still")
+        hand = T.FrameTask(r.ee_frame, home, gain=3.0, name="hand")
+        stack = T.Stack(
+            [
+                T.JointLimit(r),
+                T.ObstacleLimit([ball, still], d_safe=0.03, d_influence=0.25, gain=0.5),
+                hand,
+                T.PostureTask(r, r.q0, gain=0.5),
+            ]
+        )
+        ctrl = control.Controller(r, stack, dt=DT, kernel=kernel)
+        q, qs, d = r.q0, [], []
+        for k in range(ticks):
+            t = k * DT
+            circle = 0.12 * np.array([math.cos(t) - 1.0, math.sin(t), 0.3 * math.sin(2 * t)])
+            hand.set_target(pin.SE3(home.rotation, p0 + circle))
+            v = np.array([0.0, 0.25 * math.cos(0.8 * t), 0.02])
+            ball.set_pose(_pose(ball.position + v * DT), velocity=v)
+            step = ctrl.step(q)
+            assert step.fault is None
+            q = step.q
+            assert r.within_limits(q)
+            qs.append(q)
+            d.append(step.min_distance)
+        return np.array(qs), np.array(d), step.errors["hand"]
+
+    qs, d, _ = run("compiled", 800)
+    assert d.min() >= 0.03 - 1e-3  # the crossing ball came within d_influence, d_safe held
+    assert d.min() < 0.25
+    qs_python, _, _ = run("python", 150)
+    np.testing.assert_allclose(qs[:150], qs_python, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["solo12", "go1"])
+def test_a_quadruped_swaying_its_com_keeps_all_four_feet_where_they_stand(name):
+    """Feet above the CoM: a CoM target on a 3 cm sway never moves a foot (floating base)."""
+    r = robot(name)
+    state = r.state(r.q0)
+    feet = [
+        T.FrameTask(f, state.position(f), mode="position", gain=5.0, name=f) for f in r.foot_frames
+    ]
+    com0 = state.com.copy()
+    com = T.ComTask(com0, gain=2.0, name="com")
+    stack = T.Stack([T.JointLimit(r), feet, com, T.PostureTask(r, r.q0, gain=0.5)])
+    ctrl = control.Controller(r, stack, dt=DT)
+    q, com_errors = r.q0, []
+    for k in range(600):
+        t = k * DT
+        sway = np.array([0.03 * math.sin(t), 0.02 * math.sin(1.3 * t), -0.03 + 0.02 * math.cos(t)])
+        com.set_target(com0 + sway)
+        step = ctrl.step(q)
+        assert step.fault is None
+        q = step.q
+        assert r.within_limits(q)
+        assert max(step.errors[f] for f in r.foot_frames) < 1e-4  # the feet hold, tick after tick
+        com_errors.append(step.errors["com"])
+    assert np.linalg.norm(q[3:7]) == pytest.approx(1.0, abs=1e-12)  # the base quaternion
+    assert np.median(com_errors[100:]) < 0.02  # the CoM follows the sway below the feet
