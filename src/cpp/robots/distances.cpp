@@ -13,7 +13,7 @@
 //
 // The numpy reference is hqp.robots.state.RobotState._distance_arrays_python;
 // tests/test_distance_kernel.py holds the two equal.
-#include "buffer.hpp"
+#include "input.hpp"
 #include "unwrap.hpp"
 
 #include <boost/python.hpp>
@@ -43,26 +43,8 @@ namespace {
 
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using RowMatrix3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
-// A C-order input read through the buffer protocol (hqp::Buffer: the library's
-// read-only arrays cost no failed DLPack export); Cols 0: 1-D, else (N, Cols).
-template <class T, int Cols = 0>
-class Input {
- public:
-  Input(nb::handle obj, const char* what) {
-    if (!buffer_.get<T>(obj.ptr(), Cols ? 2 : 1) || !buffer_.c_contiguous() ||
-        (Cols && buffer_.shape(1) != Cols)) {
-      throw nb::type_error((std::string(what) + ": expected a C-contiguous " +
-                            (Cols ? "(N, 3)" : "1-D") + " array of the right dtype")
-                               .c_str());
-    }
-  }
-  std::size_t shape(int i) const { return std::size_t(buffer_.shape(i)); }
-  T operator()(std::size_t i) const { return buffer_.data<T>()[i]; }
-  T operator()(std::size_t i, std::size_t j) const { return buffer_.data<T>()[i * Cols + j]; }
-
- private:
-  hqp::Buffer buffer_;
-};
+// The inputs are C-order arrays of the library's own making.
+using hqp_robots::Input;
 using IndexArray = Input<std::int64_t>;
 using BoolArray = Input<bool>;
 using Points = Input<double, 3>;
@@ -153,11 +135,11 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
                          nb::handle pairs_obj, nb::handle gjk_obj, double max_distance,
                          nb::handle local_centres_obj, nb::handle body_radii_obj,
                          nb::handle obstacle_radii_obj) {
-  const IndexArray pairs(pairs_obj, "obstacle_pairs: pairs (int64)");
-  const BoolArray gjk(gjk_obj, "obstacle_pairs: gjk (bool)");
-  const Points local_centres(local_centres_obj, "obstacle_pairs: local_centres (float64)");
-  const Radii body_radii(body_radii_obj, "obstacle_pairs: body_radii (float64)");
-  const Radii obstacle_radii(obstacle_radii_obj, "obstacle_pairs: obstacle_radii (float64)");
+  const IndexArray pairs(pairs_obj, "obstacle_pairs: pairs (int64)", true);
+  const BoolArray gjk(gjk_obj, "obstacle_pairs: gjk (bool)", true);
+  const Points local_centres(local_centres_obj, "obstacle_pairs: local_centres (float64)", true);
+  const Radii body_radii(body_radii_obj, "obstacle_pairs: body_radii (float64)", true);
+  const Radii obstacle_radii(obstacle_radii_obj, "obstacle_pairs: obstacle_radii (float64)", true);
   const auto& model = unwrap<pinocchio::Model>(model_obj, "Model");
   const auto& data = unwrap<pinocchio::Data>(data_obj, "Data");
   const auto& geom_model = unwrap<pinocchio::GeometryModel>(geom_model_obj, "GeometryModel");
@@ -168,9 +150,9 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
   const std::size_t n_objects = geom_model.geometryObjects.size();
   if (m == 0 || n_objects < m) throw nb::value_error("obstacle_pairs: no obstacles in the world");
   const std::size_t n_bodies = n_objects - m;
-  if (local_centres.shape(0) != n_bodies ||
-      gjk.shape(0) != n_bodies * m || geom_model.collisionPairs.size() != n_bodies * m ||
-      body_radii.shape(0) != n_bodies || obstacle_radii.shape(0) != m) {
+  if (local_centres.size() != n_bodies ||
+      gjk.size() != n_bodies * m || geom_model.collisionPairs.size() != n_bodies * m ||
+      body_radii.size() != n_bodies || obstacle_radii.size() != m) {
     throw nb::value_error("obstacle_pairs: shapes do not match the world");
   }
 
@@ -179,7 +161,7 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
     geom_data.oMg[n_bodies + o] = unwrap<pinocchio::SE3>(placements[o], "SE3");
   }
 
-  const std::size_t count = pairs.shape(0);
+  const std::size_t count = pairs.size();
   std::vector<std::int64_t> keep;
   keep.reserve(count);
   Eigen::VectorXd d_all(count);
@@ -265,21 +247,21 @@ nb::tuple obstacle_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle g
 nb::tuple self_pairs(nb::handle model_obj, nb::handle data_obj, nb::handle geom_model_obj,
                      nb::handle geom_data_obj, nb::handle candidates_obj, double max_distance,
                      nb::handle centres_obj, nb::handle radii_obj) {
-  const IndexArray candidates(candidates_obj, "self_pairs: candidates (int64)");
-  const Points centres(centres_obj, "self_pairs: centres (float64)");
-  const Radii radii(radii_obj, "self_pairs: radii (float64)");
+  const IndexArray candidates(candidates_obj, "self_pairs: candidates (int64)", true);
+  const Points centres(centres_obj, "self_pairs: centres (float64)", true);
+  const Radii radii(radii_obj, "self_pairs: radii (float64)", true);
   const auto& model = unwrap<pinocchio::Model>(model_obj, "Model");
   const auto& data = unwrap<pinocchio::Data>(data_obj, "Data");
   const auto& geom_model = unwrap<pinocchio::GeometryModel>(geom_model_obj, "GeometryModel");
   auto& geom_data = unwrap<pinocchio::GeometryData>(geom_data_obj, "GeometryData");
   const std::size_t n_objects = geom_model.geometryObjects.size();
-  if (centres.shape(0) != n_objects || radii.shape(0) != n_objects) {
+  if (centres.size() != n_objects || radii.size() != n_objects) {
     throw nb::value_error("self_pairs: shapes do not match the collision model");
   }
   auto centre = [&](std::size_t g) {
     return Eigen::Vector3d(centres(g, 0), centres(g, 1), centres(g, 2));
   };
-  const std::size_t count = candidates.shape(0);
+  const std::size_t count = candidates.size();
   // Every candidate from coal's default guess (see obstacle_pairs).
   for (std::size_t i = 0; i < count; ++i) {
     const std::int64_t k = candidates(i);

@@ -8,7 +8,7 @@
 //   lower = max(lo_pos, -v_max), upper = min(hi_pos, v_max)
 //   where lower > upper (q outside its range by more than v_max dt), the position
 //   bound wins: lower = upper = (hi_pos < -v_max ? hi_pos : lo_pos).
-#include "buffer.hpp"
+#include "input.hpp"
 #include "unwrap.hpp"
 
 #include <nanobind/nanobind.h>
@@ -25,25 +25,14 @@ namespace {
 
 using OutVector = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
-// A 1-D input of any strides (q is a RobotState's read-only array).
-template <class T>
-struct Input {
-  hqp::Buffer buffer;
-  bool read(nb::handle obj) { return buffer.get<T>(obj.ptr(), 1); }
-  T operator()(std::size_t i) const {
-    return buffer.data<T>()[Eigen::Index(i) * buffer.stride(0)];
-  }
-  std::size_t size() const { return std::size_t(buffer.shape(0)); }
-};
-
 double joint_bounds(nb::handle q_obj, nb::handle iq_obj, nb::handle lo_obj, nb::handle hi_obj,
                     nb::handle vmax_obj, double rate, OutVector lower, OutVector upper) {
-  Input<double> q, lo, hi, vmax;
-  Input<std::int64_t> iq;
-  if (!q.read(q_obj) || !iq.read(iq_obj) || !lo.read(lo_obj) || !hi.read(hi_obj) ||
-      !vmax.read(vmax_obj)) {
-    throw nb::type_error("joint_bounds: q, lo, hi, vmax must be 1-D float64 and iq int64 arrays");
-  }
+  // Any strides (q is a RobotState's read-only array).
+  const Input<double> q(q_obj, "joint_bounds: q (float64)", false);
+  const Input<std::int64_t> iq(iq_obj, "joint_bounds: iq (int64)", false);
+  const Input<double> lo(lo_obj, "joint_bounds: lo (float64)", false);
+  const Input<double> hi(hi_obj, "joint_bounds: hi (float64)", false);
+  const Input<double> vmax(vmax_obj, "joint_bounds: vmax (float64)", false);
   const std::size_t rows = iq.size();
   if (lo.size() != rows || hi.size() != rows || vmax.size() != rows ||
       lower.shape(0) != rows || upper.shape(0) != rows) {

@@ -533,21 +533,21 @@ class Robot:
                 spherical joint's quaternion, a continuous joint's
                 ``(cos, sin)``) whose norm is not 1 within 1e-6.
         """
-        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.nq,):
-            # A control loop's own q: one copy, one finite test (as as_vector's) and
-            # the unit blocks' norms; anything wrong takes the checks below.
+        if (
+            type(q) is np.ndarray
+            and q.dtype == np.float64
+            and q.shape == (self.nq,)
+            and math.isfinite(float(np.vdot(q, q)))
+        ):  # a control loop's own q: one copy and one finite test (as as_vector's)
             q = q.copy()
-            if math.isfinite(float(np.vdot(q, q))) and all(
-                abs(math.sqrt(float(q[start : start + size] @ q[start : start + size])) - 1.0)
-                <= UNIT_NORM_TOLERANCE
-                for start, size, _ in self._unit_blocks
-            ):
-                return q
-        what = what or f"{self.name}: q"
-        q = as_vector(q, what, error=InvalidConfigurationError, size=self.nq)
+        else:
+            q = as_vector(
+                q, what or f"{self.name}: q", error=InvalidConfigurationError, size=self.nq
+            )
         for start, size, joint in self._unit_blocks:
             norm = math.sqrt(float(q[start : start + size] @ q[start : start + size]))
             if abs(norm - 1.0) > UNIT_NORM_TOLERANCE:
+                what = what or f"{self.name}: q"
                 kind = "quaternion (order x, y, z, w)" if size == 4 else "(cos, sin) pair"
                 base = "base " if self._floating and start == 3 else ""
                 raise InvalidConfigurationError(
